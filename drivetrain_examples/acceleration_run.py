@@ -50,7 +50,7 @@ if str(ROOT) not in sys.path:
 CASE = "reference_run"
 
 MOTOR_KEYS = ("w_start", "w_end", "t_ramp_start", "t_ramp_end", "kp", "ki", "tau_max", "w_base",
-              "T_drive_start", "T_drive")
+              "drive_sample_time", "speed_filter_time", "T_drive_start", "T_drive")
 LOAD_KEYS = ("load_tau0", "load_c1", "load_c2", "load_ramp_time")
 _MOTOR_MODES = ("speed_pi", "torque_ramp")  # the Motor FMU's mode codes
 
@@ -83,7 +83,7 @@ def __getattr__(name):  # REFERENCE_PARAMETERS on first use (keeps this module i
 
 
 CONNECTIONS = [
-    ("GearMesh.w_pinion", "Motor.w"),
+    ("GearMesh.w_input", "Motor.w"),
     ("Motor.tau", "GearMesh.tau_drive"),
     ("GearMesh.w_gear", "Load.w"),
     ("Load.tau", "GearMesh.tau_load"),
@@ -95,7 +95,7 @@ CONNECTIONS = [
 #: at t + h from the stale w(t), which is not the recorded one: 5-6 % more work in this run)
 STEP_ORDER = ["GearMesh", "Motor", "Load"]
 
-RECORD = ["GearMesh.w_pinion", "GearMesh.w_gear", "Motor.w_set", "Motor.tau", "Load.tau",
+RECORD = ["GearMesh.w_pinion", "GearMesh.w_gear", "GearMesh.w_input", "Motor.w_set", "Motor.tau", "Load.tau",
           "GearMesh.F_mesh", "GearMesh.F_friction", "GearMesh.mu_mean", "GearMesh.P_loss",
           "GearMesh.dte", "GearMesh.n_contacts", "GearMesh.n_stuck", "GearMesh.stick_events",
           "GearMesh.W_in", "GearMesh.W_out", "GearMesh.W_friction", "GearMesh.W_damping",

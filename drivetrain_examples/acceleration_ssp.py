@@ -32,8 +32,8 @@ from drivetrain_examples.acceleration_run import CONNECTIONS, reference_paramete
 SSP_PATH = HERE / "acceleration_run.ssp"
 COMPONENTS = ("Motor", "GearMesh", "Load")
 PORTS = {"Motor": (("w", "input"), ("tau", "output")),
-         "GearMesh": (("tau_drive", "input"), ("tau_load", "input"), ("w_pinion", "output"),
-                      ("w_gear", "output")),
+         "GearMesh": (("tau_drive", "input"), ("tau_load", "input"), ("w_input", "output"),
+                      ("w_pinion", "output"), ("w_gear", "output")),
          "Load": (("w", "input"), ("tau", "output"))}
 
 

@@ -42,6 +42,8 @@ EXTRA_REGISTRY = ("w_pinion_start", "start_static", "steps_per_period", "h_max")
 OUTPUTS = (
     ("w_pinion", "w_pinion", "rad/s", "Pinion angular speed", "real"),
     ("w_gear", "w_gear", "rad/s", "Gear angular speed", "real"),
+    ("w_input", "w_input", "rad/s", "Speed of the body tau_drive acts on: the input inertia (motor "
+     "rotor, J_input > 0), else the pinion; the speed a drive controller measures", "real"),
     ("phi_pinion", "phi_pinion", "rad", "Pinion rotation angle", "real"),
     ("phi_gear", "phi_gear", "rad", "Gear rotation angle", "real"),
     ("F_mesh", "F_mesh", "N", "Total normal mesh force", "real"),
@@ -62,8 +64,7 @@ OUTPUTS = (
     ("n_contacts", "n_contacts", "", "Number of contacts (slices) in mesh", "int"),
     ("n_stuck", "n_stuck", "", "Number of contacts in the stick state", "int"),
     ("stick_events", "stick_events", "", "Cumulative number of stick onsets", "int"),
-    ("W_in", "W_in", "J", "Cumulative work of tau_drive on the pinion (integral of tau_drive w_pinion)",
-     "real"),
+    ("W_in", "W_in", "J", "Cumulative work of tau_drive (integral of tau_drive w_input)", "real"),
     ("W_out", "W_out", "J", "Cumulative work delivered against tau_load (integral of tau_load w_gear)",
      "real"),
     ("W_friction", "W_friction", "J", "Cumulative friction loss", "real"),
@@ -77,7 +78,7 @@ OUTPUTS = (
     ("E_elastic", "E_elastic", "J", "Elastic energy of the mesh model's springs", "real"),
 )
 #: outputs that do not depend on the initial input torques (speeds are parameters at t = 0)
-_SPEED_OUTPUTS = ("w_pinion", "w_gear")
+_SPEED_OUTPUTS = ("w_pinion", "w_gear", "w_input")
 
 CALCULATED = (
     ("eps_alpha", "1", "Transverse contact ratio"),
@@ -154,7 +155,8 @@ class GearMesh(Fmi2Slave):
     _TORQUE_INPUTS = ("tau_drive", "tau_load")
 
     def _register_ports(self):
-        self.add_input("tau_drive", "N.m", "Drive torque on the pinion shaft (forward positive)")
+        self.add_input("tau_drive", "N.m", "Drive torque (forward positive) on the input inertia (motor "
+                       "rotor) if J_input > 0, else on the pinion")
         self.add_input("tau_load", "N.m", "Load torque on the gear shaft (positive opposing rotation)")
 
     def _inputs(self):
@@ -218,6 +220,9 @@ class GearMesh(Fmi2Slave):
             sim = self._new_simulator(params)
             # outputs that are plain state components (read without evaluating the model)
             self._fast = {"w_pinion": sim.model.iy_w_pinion, "w_gear": sim.model.iy_w_gear}
+            wdr = sim.model.wdr
+            if sorted(wdr.tolist()).count(1.0) == 1 and sorted(wdr.tolist()).count(0.0) == len(wdr) - 1:
+                self._fast["w_input"] = sim.model.iy_v(int(wdr.argmax()))
             return sim
         except ParameterError as e:
             raise FmuConfigError(str(e)) from None

@@ -8,6 +8,8 @@ All functions are plain scalar Python, compiled with numba where the kernel call
 """
 from __future__ import annotations
 
+import math
+
 from ._jit import njit
 
 DRIVE_TORQUE, DRIVE_SPEED_PI, DRIVE_TORQUE_RAMP = 0, 1, 2
@@ -64,6 +66,48 @@ def pi_drive(t, w, integ, w_start, w_end, t0, t1, kp, ki, tau_max, w_base):
         if e < 0.0:
             dint = 0.0
     return tau, dint
+
+
+@njit(cache=True)
+def filter_gain(Ts, Tf):
+    """Gain 1 - a, a = exp(-Ts / Tf), of the sampled first-order speed filter (Tf <= 0: 1, no filter).
+
+    It is the exact discretisation of the lag Tf w_f' = w - w_f for a measurement held between
+    samples: after a unit step of the measurement at sample 0 the filter reads 1 - a^k at sample k
+    (the first sample of a run sets w_f to the measurement itself, see pi_sample)."""
+    if Tf <= 0.0:
+        return 1.0
+    return 1.0 - math.exp(-Ts / Tf)
+
+
+@njit(cache=True)
+def pi_sample(t, w, wf, integ, first, Ts, Tf, w_start, w_end, t0, t1, kp, ki, tau_max, w_base):
+    """One sample at time t of the digital speed controller; returns (tau, w_f, integ) after it.
+
+    The measured speed w (of the drive DOF: the motor rotor) is sampled every Ts and filtered,
+    w_f <- w_f + (1 - a) (w - w_f) with a = exp(-Ts / Tf) (``filter_gain``; the run's first sample,
+    ``first`` true, sets w_f = w).  The PI acts on e = w_set(t) - w_f with a backward-Euler
+    integral integ <- integ + Ts e, conditional anti-windup as ``pi_drive`` (the integral is held
+    while the output is beyond the limit and e would drive it further), and the torque limit
+    ``torque_limit(w_f, ...)``.  The electromagnetic torque tau = clip(kp e + ki integ, +-limit) is
+    held until the next sample (zero-order hold: the drive applies it as computed).
+    """
+    if first:
+        wf_new = w
+    else:
+        wf_new = wf + filter_gain(Ts, Tf) * (w - wf)
+    e = ramp(t, t0, t1, w_start, w_end) - wf_new
+    lim = torque_limit(wf_new, tau_max, w_base)
+    i_new = integ + Ts * e
+    u = kp * e + ki * i_new
+    if (u > lim and e > 0.0) or (u < -lim and e < 0.0):
+        i_new = integ  # anti-windup: no integration further into the limit
+        u = kp * e + ki * i_new
+    if u > lim:
+        u = lim
+    elif u < -lim:
+        u = -lim
+    return u, wf_new, i_new
 
 
 @njit(cache=True)

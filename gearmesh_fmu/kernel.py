@@ -12,7 +12,9 @@ State vector y (n generalised coordinates, SI):
   1 .. n       phi_j = u_j - ratio_j theta_ref (deviation from the rigid rotation of the train),
   n+1 .. 2n    v_j (absolute velocities), then
   2n+1 PI-drive speed-error integral, W_in, W_out, W_friction, W_damping_mesh, W_damping_structure,
-  W_excitation (quadratures of the energy balance).
+  W_excitation (quadratures of the energy balance), then the sampled speed controller's discrete
+  state (drives.pi_sample): filtered speed, held torque, index of the next sample, time of sample 0
+  (constant between samples: their derivatives are 0, so RK4 carries them bit for bit).
 
 Equations (docs/physics.md):  M v' = -K phi - C v + w_d T_drive - w_l T_load
                                       - sum_c h_c F_c + sum_c g_c f_c  (+ stick forces),
@@ -46,7 +48,8 @@ import math
 import numpy as np
 
 from ._jit import njit
-from .drives import DRIVE_FLANGE, EXT_FLANGE_IN, EXT_FLANGE_OUT, flange_shaft, load_torque, pi_drive, ramp
+from .drives import (DRIVE_FLANGE, EXT_FLANGE_IN, EXT_FLANGE_OUT, flange_shaft, load_torque, pi_drive, pi_sample,
+                     ramp)
 from .excitation import te_value
 from .friction import (FAST, FP_B, FP_E_2PI, FP_LG_NU0, FP_MU_CAP, FP_VE_FLOOR, FP_XU_CONST, contact_mu,
                        contact_mu_point, xu_mu_scalar)
@@ -54,7 +57,10 @@ from .stiffness import fourier_k, table_k
 
 # ---- state layout: y = [theta_ref, phi (n), v (n), extras]
 X_INT, X_WIN, X_WOUT, X_WFR, X_WDM, X_WDB, X_WEX = range(7)
-N_EXTRA = 7
+# the sampled speed controller (drive_mode speed_pi with drive_sample_time > 0): filtered speed,
+# held torque, index k of the next sample, time of sample 0 (samples at t_s0 + k Ts)
+X_WF, X_TAU, X_KS, X_TS0 = 7, 8, 9, 10
+N_EXTRA = 11
 
 
 def n_state(n_dof: int) -> int:
@@ -73,15 +79,15 @@ RP_NAMES = (
     "k_u", "dl", "c_per_k", "B2", "k_fourier", "mu_s", "kappa",
     "T_drive", "T_drive_start", "w_start", "w_end", "t0", "t1", "kp", "ki", "tau_max", "w_base",
     "load_tau0", "load_c1", "load_c2", "load_ramp", "k_scale", "pe_s0", "pe_ds", "t_tol", "v_tol",
-    "dte_r1", "dte_r2",
+    "dte_r1", "dte_r2", "ts_drive", "tf_drive",
 )
 (RP_R_B1, RP_R_B2, RP_P_BT, RP_G_ALPHA, RP_T1A, RP_T1T2, RP_CB, RP_SB, RP_TAU0,
  RP_K_U, RP_DL, RP_C_PER_K, RP_B2, RP_K_FOURIER, RP_MU_S, RP_KAPPA,
  RP_T_DRIVE, RP_T_DRIVE_START, RP_W_START, RP_W_END, RP_T0, RP_T1, RP_KP, RP_KI, RP_TAU_MAX, RP_W_BASE,
  RP_LOAD_TAU0, RP_LOAD_C1, RP_LOAD_C2, RP_LOAD_RAMP, RP_K_SCALE, RP_PE_S0, RP_PE_DS, RP_T_TOL, RP_V_TOL,
- RP_DTE_R1, RP_DTE_R2) = range(37)
+ RP_DTE_R1, RP_DTE_R2, RP_TS, RP_TF) = range(39)
 N_RP = len(RP_NAMES)
-assert N_RP == RP_DTE_R2 + 1
+assert N_RP == RP_TF + 1
 
 # ---- per-contact static columns (cs[], ci[]) and mode columns
 CS_WSHIFT, CS_H, CS_STAG, CS_B, CS_NU, CS_WK, CS_RX, CS_RY, CS_FRAC = range(9)
@@ -297,8 +303,11 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, sta
     if mode == 0:
         Td = ext[0]
     elif mode == 1:
-        Td, dint = pi_drive(t, wd, y[ox + X_INT], rp[RP_W_START], rp[RP_W_END], rp[RP_T0], rp[RP_T1],
-                            rp[RP_KP], rp[RP_KI], rp[RP_TAU_MAX], rp[RP_W_BASE])
+        if rp[RP_TS] > 0.0:  # sampled controller: the torque of the last sample (drive_sample)
+            Td = y[ox + X_TAU]
+        else:
+            Td, dint = pi_drive(t, wd, y[ox + X_INT], rp[RP_W_START], rp[RP_W_END], rp[RP_T0], rp[RP_T1],
+                                rp[RP_KP], rp[RP_KI], rp[RP_TAU_MAX], rp[RP_W_BASE])
     else:
         Td = ramp(t, rp[RP_T0], rp[RP_T1], rp[RP_T_DRIVE_START], rp[RP_T_DRIVE])
     if ip[IP_LOAD] == 0:
@@ -553,6 +562,7 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, sta
     dy[ox + X_WDM] = Pdm
     dy[ox + X_WDB] = Pdb
     dy[ox + X_WEX] = Pex
+    dy[ox + X_WF] = 0.0; dy[ox + X_TAU] = 0.0; dy[ox + X_KS] = 0.0; dy[ox + X_TS0] = 0.0
 
     # continuous friction law: a reversal matters only if the contact could stick -- the
     # single-contact stick force needed at this state must be below 1.5 mu_s |F|
@@ -575,6 +585,27 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, sta
     aux[AX_SF] = SF
     aux[AX_PF] = Pf; aux[AX_PDM] = Pdm; aux[AX_PEX] = Pex
     aux[AX_NST] = nst; aux[AX_TD] = Td; aux[AX_TL] = Tl; aux[AX_WD] = wd; aux[AX_WL] = wl
+
+
+@njit(cache=True)
+def drive_sample(t, y, ip, rp, dofv):
+    """One sample of the digital speed controller at t (drives.pi_sample) on the state y: the
+    drive DOF's speed wdr . v measured, filter, integral and held torque updated, the sample index
+    advanced.  Returns the time of the next sample."""
+    n = ip[IP_NDOF]
+    ov = 1 + n
+    ox = 1 + 2 * n
+    wd = 0.0
+    for j in range(n):
+        wd += dofv[DV_WDR, j] * y[ov + j]
+    tau, wf, integ = pi_sample(t, wd, y[ox + X_WF], y[ox + X_INT], y[ox + X_KS] == 0.0, rp[RP_TS], rp[RP_TF],
+                               rp[RP_W_START], rp[RP_W_END], rp[RP_T0], rp[RP_T1], rp[RP_KP], rp[RP_KI],
+                               rp[RP_TAU_MAX], rp[RP_W_BASE])
+    y[ox + X_WF] = wf
+    y[ox + X_INT] = integ
+    y[ox + X_TAU] = tau
+    y[ox + X_KS] += 1.0
+    return y[ox + X_TS0] + y[ox + X_KS] * rp[RP_TS]
 
 
 @njit(cache=True)
@@ -1054,6 +1085,10 @@ def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear,
     t_tol = rp[RP_T_TOL]
     have = False
     tiny = 1e-13 * max(1.0, abs(t_stop))
+    # the sampled speed controller: steps land on its sample instants t_s0 + k Ts
+    sampled = ip[IP_DRIVE] == 1 and rp[RP_TS] > 0.0
+    ox = 1 + 2 * ip[IP_NDOF]
+    t_samp = y[ox + X_TS0] + y[ox + X_KS] * rp[RP_TS] if sampled else BIG
 
     # output at the start time if due
     if dt_out > 0.0 and t_out_next <= t + tiny:
@@ -1072,6 +1107,8 @@ def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear,
         h = min(h_nom, t_stop - t)
         if dt_out > 0.0 and t_out_next - t < h:
             h = max(t_out_next - t, tiny)
+        if t_samp - t < h:
+            h = max(t_samp - t, tiny)
         alpha = st[ST_ALPHA]
         dk = time_to_kinematic_event(y, alpha, h, ip, rp, evph, stag)
         if dk < h:
@@ -1147,6 +1184,11 @@ def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear,
             st[ST_EV_FLANK + bk] += 1.0
             apply_state_events(t, y, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, stag, dofv, sij, skc, gtab, ginfo, gsig, odof, mi, mf, ext, cw, aux, Aw, bw, idx, gcur, gw, qv, gs, k1, st, Gt)
         st[ST_NSTEPS] += 1.0
+        if t >= t_samp - tiny:
+            # a sample: the new torque acts from now on (k1 and W re-evaluated; a stuck contact
+            # pushed beyond its limit by the torque step is switched at the next step's start)
+            t_samp = drive_sample(t, y, ip, rp, dofv)
+            evaluate(t, y, k1, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, stag, dofv, sij, skc, gtab, ginfo, gsig, odof, mi, mf, ext, cw, aux, Aw, bw, idx, gcur, gw, qv, gs)
         st[ST_ALPHA] = k1[iw]
         for i in range(nstate):
             if not math.isfinite(y[i]):

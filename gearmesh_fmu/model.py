@@ -231,7 +231,8 @@ def build_model(p: dict[str, Any]) -> Model:
                     ("t0", p["t_ramp_start"]), ("t1", p["t_ramp_end"]), ("kp", p["kp"]), ("ki", p["ki"]),
                     ("tau_max", p["tau_max"]), ("w_base", p["w_base"]), ("load_tau0", p["load_tau0"]),
                     ("load_c1", p["load_c1"]), ("load_c2", p["load_c2"]), ("load_ramp", p["load_ramp_time"]),
-                    ("k_scale", p["k_scale"]), ("pe_s0", pe_s0), ("pe_ds", pe_ds), ("v_tol", 1e-6)):
+                    ("k_scale", p["k_scale"]), ("pe_s0", pe_s0), ("pe_ds", pe_ds), ("v_tol", 1e-6),
+                    ("ts_drive", p["drive_sample_time"]), ("tf_drive", p["speed_filter_time"])):
         setr(name, v)
 
     fpin, fgear = random_fields(p, nh, P, N)

@@ -285,6 +285,12 @@ PARAMETERS_LIST: list[Parameter] = [
     _r("tau_max", 5000.0, "N.m", "speed_pi: torque limit (magnitude)", 0.0, 1e8, lo_open=True, group="drive"),
     _r("w_base", 0.0, "rad/s", "speed_pi: base speed of the constant-power region (0 = none)", 0.0, 1e6,
        group="drive"),
+    _r("drive_sample_time", 1e-3, "s",
+       "speed_pi: sample time of the digital speed controller (measured speed sampled, torque held "
+       "between samples; 0 = continuous PI)", 0.0, 1.0, group="drive"),
+    _r("speed_filter_time", 1e-3, "s",
+       "speed_pi: time constant of the first-order filter on the sampled speed (0 = none; used with "
+       "drive_sample_time > 0)", 0.0, 10.0, group="drive"),
     _r("load_tau0", 0.0, "N.m", "Load torque constant term", -1e7, 1e7, group="drive"),
     _r("load_c1", 0.0, "N.m.s/rad", "Load torque linear coefficient", -1e7, 1e7, group="drive"),
     _r("load_c2", 0.0, "N.m.s2/rad2", "Load torque quadratic coefficient (w|w|)", -1e7, 1e7, group="drive"),
@@ -447,8 +453,11 @@ PRECEDENCE: list[tuple[tuple[str, ...], Any, str]] = [
     (("T_drive",), lambda v: v["drive_mode"] == "speed_pi", "drive_mode = 'speed_pi' (the PI sets the torque)"),
     (("T_drive_start",), lambda v: v["drive_mode"] != "torque_ramp",
      "drive_mode = {drive_mode!r} (used by 'torque_ramp')"),
-    (("w_start", "w_end", "kp", "ki", "tau_max", "w_base"), lambda v: v["drive_mode"] != "speed_pi",
-     "drive_mode = {drive_mode!r} (used by 'speed_pi')"),
+    (("w_start", "w_end", "kp", "ki", "tau_max", "w_base", "drive_sample_time", "speed_filter_time"),
+     lambda v: v["drive_mode"] != "speed_pi", "drive_mode = {drive_mode!r} (used by 'speed_pi')"),
+    (("speed_filter_time",), lambda v: v["drive_mode"] == "speed_pi" and v["drive_sample_time"] == 0,
+     "drive_sample_time = 0 (the continuous PI acts on the unfiltered speed; the filter belongs to the "
+     "sampled controller)"),
     (("t_ramp_start", "t_ramp_end"), lambda v: v["drive_mode"] == "torque",
      "drive_mode = 'torque' (used by 'speed_pi' and 'torque_ramp')"),
 ]

@@ -20,7 +20,8 @@ What it shares with the kernel, on purpose:
 * the state vector layout of ``Simulator.y`` (so that initial states and comparisons carry over):
   0 theta_ref, 1..n the DOF deviations phi_j = u_j - ratio_j theta_ref, n+1..2n the velocities,
   then the PI-drive integral, W_in, W_out, W_friction, W_damping (mesh), W_damping (structure),
-  W_excitation.  The W_* are quadratures integrated with the state.
+  W_excitation, and the sampled speed controller's filtered speed, held torque, next sample index
+  and time of sample 0.  The W_* are quadratures integrated with the state.
 
 What it does not share: the mesh is written here from the contact geometry, not from the kernel's
 group vectors.  Each contact point is placed in the fixed frame (``contact_points``), the bodies
@@ -28,6 +29,11 @@ are displaced by their translations and small rotations, the deflection is the n
 the two material points, the sliding speed the difference of their velocities along the friction
 direction, and the contact forces act on the bodies as forces at that point (force and moment,
 mapped to the DOFs by their directions).
+
+The sampled speed controller (drive_mode speed_pi, drive_sample_time > 0): its samples are the
+instants t_s0 + k Ts; the integration stops at each, ``drives.pi_sample`` updates the discrete
+state, and the held torque acts until the next one (an output row at a sample instant shows the
+torque of that sample).
 
 Scope: the sliding friction model (no stick-slip), friction laws none / constant / xu / mixed,
 stiffness models iso / potential_energy / fourier, every TE model, helical and herringbone with
@@ -68,13 +74,14 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from ._jit import njit
-from .drives import load_torque, pi_drive, ramp
+from .drives import load_torque, pi_drive, pi_sample, ramp
 from .excitation import te_value
 from .friction import contact_mu
 from .stiffness import fourier_k, table_k
 
 # extras after the DOF block of the state (same as kernel / Simulator.y)
-INT, WIN, WOUT, WFR, WDM, WDB, WEX = range(7)
+INT, WIN, WOUT, WFR, WDM, WDB, WEX, WF, TAU, KS, TS0 = range(11)
+N_EXTRA = 11
 
 DRIVE_TORQUE, DRIVE_SPEED_PI, DRIVE_TORQUE_RAMP = 0, 1, 2
 LAW_NONE, LAW_CONSTANT, LAW_XU, LAW_MIXED = 0, 1, 2, 3
@@ -207,7 +214,8 @@ class ReferenceOracle:
         self.load_law = int(model.ip[8])
         self.dp = {k: r(k) for k in ("T_drive", "T_drive_start", "w_start", "w_end", "t0", "t1", "kp",
                                      "ki", "tau_max", "w_base", "load_tau0", "load_c1", "load_c2",
-                                     "load_ramp")}
+                                     "load_ramp", "ts_drive", "tf_drive")}
+        self.sampled = self.drive_mode == DRIVE_SPEED_PI and self.dp["ts_drive"] > 0
         self.ext = np.zeros(2)  # input torques (drive_mode torque / FMU mode)
         self.params = p
 
@@ -396,6 +404,8 @@ class ReferenceOracle:
         w_l = float(self.w_load @ self.vel(y))
         if self.drive_mode == DRIVE_TORQUE:
             T_drive = self.ext[0]
+        elif self.sampled:  # the torque of the last sample, held (see sample)
+            T_drive = self.extra(y, TAU)
         elif self.drive_mode == DRIVE_SPEED_PI:
             T_drive, dint = pi_drive(t, w_d, self.extra(y, INT), d["w_start"], d["w_end"], d["t0"], d["t1"],
                                      d["kp"], d["ki"], d["tau_max"], d["w_base"])
@@ -406,6 +416,23 @@ class ReferenceOracle:
         else:
             T_load = load_torque(t, w_l, d["load_tau0"], d["load_c1"], d["load_c2"], d["load_ramp"])
         return T_drive, T_load, dint, w_d, w_l
+
+    def next_sample(self, y) -> float:
+        """Time of the sampled controller's next sample, t_s0 + k Ts (inf without one)."""
+        if not self.sampled:
+            return math.inf
+        return self.extra(y, TS0) + self.extra(y, KS) * self.dp["ts_drive"]
+
+    def sample(self, t, y):
+        """The sample at t: the drive DOFs' speed measured, filter, integral and torque updated."""
+        d = self.dp
+        x = 1 + 2 * self.n
+        w_d = float(self.w_drive @ self.vel(y))
+        tau, wf, integ = pi_sample(t, w_d, y[x + WF], y[x + INT], y[x + KS] == 0.0, d["ts_drive"], d["tf_drive"],
+                                   d["w_start"], d["w_end"], d["t0"], d["t1"], d["kp"], d["ki"], d["tau_max"],
+                                   d["w_base"])
+        y[x + WF], y[x + INT], y[x + TAU] = wf, integ, tau
+        y[x + KS] += 1.0
 
     # ---------------------------------------------------------------- the contacts of a mode
     def contacts(self, y, mode: Mode):
@@ -471,7 +498,7 @@ class ReferenceOracle:
         phi, v = self.phi(y), self.vel(y)
         Q = Qn + Qf - self.K_struct @ phi - self.C_struct @ v + self.w_drive * T_drive - self.w_load * T_load
         n = self.n
-        dy = np.zeros(1 + 2 * n + 7)
+        dy = np.zeros(1 + 2 * n + N_EXTRA)
         dy[0] = self.w_ref(y)
         dy[1:1 + n] = v - self.ratio * self.w_ref(y)
         dy[1 + n:1 + 2 * n] = Q / self.mass
@@ -619,7 +646,7 @@ def default_atol(oracle: "ReferenceOracle") -> np.ndarray:
     phi = [1e-16 if nm.startswith(("theta", "thx", "thy")) else 1e-17 for nm in names]
     vel = [1e-10 if nm.startswith("theta") else (1e-12 if nm.startswith(("thx", "thy")) else 1e-13)
            for nm in names]
-    return np.array([1e-12] + phi + vel + [1e-12] * 7)
+    return np.array([1e-12] + phi + vel + [1e-12] * N_EXTRA)
 
 
 def _initial(sim_or_params):
@@ -758,20 +785,34 @@ def reference_run(sim_or_params, t_end: float, dt_output: float, rtol: float = 1
         for ev in events:
             ev.terminal = True
 
+        # the segment ends at the controller's next sample at the latest (rows at that instant are
+        # written by the next segment, after the sample)
+        t_stop = min(t_end, oracle.next_sample(y))
         t_eval = t_out[i_out:]
-        sol = solve_ivp(fun, (t, t_end), y, method=method, rtol=rtol, atol=atol, events=events,
+        n_keep = t_eval.size
+        if t_stop < t_end:  # rows before the sample, then the sample instant itself (not a row)
+            t_eval = t_eval[t_eval < t_stop - 1e-15 * max(1.0, abs(t_stop))]
+            n_keep = t_eval.size
+            t_eval = np.append(t_eval, t_stop)
+        sol = solve_ivp(fun, (t, t_stop), y, method=method, rtol=rtol, atol=atol, events=events,
                         t_eval=t_eval if t_eval.size else None, dense_output=False)
         if sol.status < 0:
             raise RuntimeError(f"reference integration failed at t = {t}: {sol.message}")
         stats["nfev"] += sol.nfev
         # outputs of this segment (its mode)
-        n_new = len(sol.t) if t_eval.size else 0  # (an empty list when no output time was reached)
+        n_new = min(len(sol.t), n_keep) if t_eval.size else 0  # (empty when no output time was reached)
         for j in range(n_new):
             record(i_out + j, sol.t[j], sol.y[:, j])
         i_out += n_new
-        if sol.status == 0:  # reached t_end
-            t = t_end
-            break
+        if sol.status == 0:  # reached t_end or the next sample
+            if t_stop >= t_end:
+                t = t_end
+                break
+            y = sol.y[:, -1].copy()
+            t = t_stop
+            oracle.sample(t, y)
+            stats["samples"] = stats.get("samples", 0) + 1
+            continue
         # which event fired (the earliest)
         fired = [(te[0], k) for k, te in enumerate(sol.t_events) if te.size]
         t_e, k_ev = min(fired)

@@ -160,6 +160,11 @@ class Simulator:
             Tl = load_torque(t0, wl, p["load_tau0"], p["load_c1"], p["load_c2"], p["load_ramp_time"])
             # PI integral holding the load torque, referred to the drive: T_d (w_d . r) = T_l (w_l . r)
             self.y[m.iy_extra(K.X_INT)] = Tl * float(m.wld @ m.ratio) / float(m.wdr @ m.ratio) / p["ki"]
+        if m.ip[K.IP_DRIVE] == 1 and m.rp[K.RP_TS] > 0:
+            # the sampled speed controller takes its first sample now (samples at t0 + k Ts)
+            self.y[m.iy_extra(K.X_TS0)] = t0
+            self.y[m.iy_extra(K.X_KS)] = 0.0
+            K.drive_sample(t0, self.y, m.ip, m.rp, self.M[12])
         self._set_modes(1.0 if w0 >= 0 else -1.0)
         if p["start_static"]:
             self._static_equilibrium()
@@ -280,6 +285,9 @@ class Simulator:
         row = np.zeros(self.n_out)
         K.write_output(row, self.t, self.y, *self.M, *self._W, self.st)
         d = dict(zip(self.model.out_names, row.tolist()))
+        # the speed of the drive DOFs (the input inertia -- a motor rotor -- if there is one, else
+        # the pinion): what a speed controller driving this model measures
+        d["w_input"] = self.drive_motion()[1]
         d["n_contacts"] = int(d["n_contacts"])
         d["n_stuck"] = int(d["n_stuck"])
         d["stick_events"] = int(d["stick_events"])
