@@ -55,7 +55,8 @@ def steady_simulator(case: str, rpm: float, torque: float, overrides: dict | Non
             f_mesh = abs(w) * g.z1 / (2 * math.pi)
             wc = 2 * math.pi * min(max(f_mesh / 5.0, 10.0), 50.0)  # rad/s: 10..50 Hz
             ov.update(drive_mode="speed_pi", w_start=w, w_end=w, t_ramp_start=0.0, t_ramp_end=0.0,
-                      kp=J1 * wc, ki=J1 * wc * wc / 4.0, tau_max=1e7, w_base=0.0)
+                      kp=J1 * wc, ki=J1 * wc * wc / 4.0, tau_max=1e7, w_base=0.0,
+                      drive_sample_time=0.0)  # an ideal speed hold (continuous PI), not a drive model
         else:
             ov.update(drive_mode="torque")
         p = resolve(case, overrides=ov)

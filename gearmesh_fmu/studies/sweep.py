@@ -103,7 +103,8 @@ def chain_params(cfg: dict, friction: str, omega0: float) -> dict:
     """Resolved parameters of a chain: the case, the study's drive/load set-up, the user's overrides."""
     from ..parameters import resolve
     base = resolve(cfg["case"], overrides=cfg["overrides"])
-    ov = {"drive_mode": "speed_pi", "t_ramp_start": 0.0, "t_ramp_end": 0.0,
+    # the speed hold is an ideal continuous PI (drive_sample_time 0), not a digital drive model
+    ov = {"drive_mode": "speed_pi", "drive_sample_time": 0.0, "t_ramp_start": 0.0, "t_ramp_end": 0.0,
           "load_tau0": base["T_drive"] * base["z_gear"] / base["z_pinion"], "load_c1": 0.0, "load_c2": 0.0,
           "load_ramp_time": 0.0, "n_slices": N_SLICES}
     ov.update(cfg["overrides"])
