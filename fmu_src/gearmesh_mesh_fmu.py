@@ -45,6 +45,8 @@ OUTPUTS = (
     ("w_input", "w_input", "rad/s", "Speed of the body tau_drive acts on: the input inertia (motor "
      "rotor, J_input > 0), else the pinion; the speed a drive controller measures", "real"),
     ("phi_pinion", "phi_pinion", "rad", "Pinion rotation angle", "real"),
+    ("phi_input", "phi_input", "rad", "Rotation angle of the body tau_drive acts on (input inertia if "
+     "J_input > 0, else the pinion)", "real"),
     ("phi_gear", "phi_gear", "rad", "Gear rotation angle", "real"),
     ("F_mesh", "F_mesh", "N", "Total normal mesh force", "real"),
     ("F_friction", "F_friction", "N", "Total friction force on the pinion (along x)", "real"),

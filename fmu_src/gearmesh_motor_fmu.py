@@ -73,6 +73,7 @@ class Motor(Fmi2Slave):
         self._held = 0.0  # torque of the last committed sample
         self._k = 0  # index of the next sample (instant t_start + k Ts)
         self._preview = None  # (w, tau, w_f, integ) of the due sample, as last read
+        self._warned = False  # the warning about samples inside a step (once)
         self._p = None
         self._pi = self._ramp = self._sample = None
 
@@ -147,6 +148,7 @@ class Motor(Fmi2Slave):
         self._held = 0.0
         self._k = 0
         self._preview = None
+        self._warned = False
         self._initialized = True
         self._failed = None
 
@@ -169,6 +171,13 @@ class Motor(Fmi2Slave):
                 self._commit(*self._preview[1:])
             w = float(self.w)
             # samples strictly inside the step see the input held over it
+            if self._t_sample(self._k) < t1 - _T_TOL * ts and not self._warned:
+                self._warned = True
+                self.log_warning(
+                    f"communication step {t1 - t0:.6g} s at t = {t0:.9g} s contains a sample instant "
+                    f"of the speed controller (drive_sample_time = {ts:.6g} s) inside it: that sample "
+                    f"sees the speed of the step start, a delay the drive does not have; use a step "
+                    f"that divides drive_sample_time")
             while self._t_sample(self._k) < t1 - _T_TOL * ts:
                 tk = self._t_sample(self._k)
                 if tk < t0 - _T_TOL * ts:

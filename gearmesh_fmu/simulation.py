@@ -286,8 +286,8 @@ class Simulator:
         K.write_output(row, self.t, self.y, *self.M, *self._W, self.st)
         d = dict(zip(self.model.out_names, row.tolist()))
         # the speed of the drive DOFs (the input inertia -- a motor rotor -- if there is one, else
-        # the pinion): what a speed controller driving this model measures
-        d["w_input"] = self.drive_motion()[1]
+        # the pinion): what a speed controller driving this model measures, and its angle
+        d["phi_input"], d["w_input"] = self.drive_motion()
         d["n_contacts"] = int(d["n_contacts"])
         d["n_stuck"] = int(d["n_stuck"])
         d["stick_events"] = int(d["stick_events"])

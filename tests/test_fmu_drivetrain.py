@@ -43,9 +43,11 @@ ENERGY = ["GearMesh.W_in", "GearMesh.W_out", "GearMesh.W_friction", "GearMesh.W_
 
 # ------------------------------------------------------------------------------------------------
 def test_acceleration_run_energy_bookkeeping(drivetrain):
-    """Motor work = load work + losses + switching + excitation + change of stored energy."""
+    """Motor work = load work + losses + switching + excitation + change of stored energy (the
+    motor rotor's kinetic energy and the coupling's elastic energy included: the drive torque acts
+    on the rotor, J_input, whose speed the Motor measures)."""
     from drivetrain_examples.acceleration_run import run_acceleration
-    rec = ["Motor.tau", "GearMesh.tau_drive", "GearMesh.w_pinion", "GearMesh.phi_pinion",
+    rec = ["Motor.tau", "GearMesh.tau_drive", "GearMesh.w_input", "GearMesh.phi_input",
            "Load.tau", "GearMesh.tau_load", "GearMesh.w_gear", "GearMesh.phi_gear"] + ENERGY
     r = run_acceleration(None, Path(drivetrain["GearMesh"]).parent, stop_time=0.25, progress=False,
                          record=rec)
@@ -55,10 +57,10 @@ def test_acceleration_run_energy_bookkeeping(drivetrain):
     assert np.array_equal(r["Motor.tau"], r["GearMesh.tau_drive"])
     assert np.array_equal(r["Load.tau"], r["GearMesh.tau_load"])
     # motor and load work from the exchanged signals (trapezoid over the communication points)
-    W_motor = np.trapezoid(r["Motor.tau"] * r["GearMesh.w_pinion"], t)
+    W_motor = np.trapezoid(r["Motor.tau"] * r["GearMesh.w_input"], t)
     W_load = np.trapezoid(r["Load.tau"] * r["GearMesh.w_gear"], t)
     # ... and with the torque held over each step as GearMesh holds it: exact up to rounding
-    W_motor_zoh = np.sum(r["Motor.tau"][:-1] * np.diff(r["GearMesh.phi_pinion"]))
+    W_motor_zoh = np.sum(r["Motor.tau"][:-1] * np.diff(r["GearMesh.phi_input"]))
     W_load_zoh = np.sum(r["Load.tau"][:-1] * np.diff(r["GearMesh.phi_gear"]))
     W_in, W_out = g["W_in"][-1], g["W_out"][-1]
     assert W_in > 500.0  # a real acceleration (about 1.7 kJ at 0.25 s)

@@ -165,7 +165,7 @@ def test_motor_pi_law_against_hand_values(fmus):
     kp, ki, w = 2.0, 30.0, 10.0
     i = Inst(fmus["Motor"])
     i.set(mode=0, w_start=0.0, w_end=100.0, t_ramp_start=0.0, t_ramp_end=1.0, kp=kp, ki=ki,
-          tau_max=1e6, w_base=0.0)
+          tau_max=1e6, w_base=0.0, drive_sample_time=0.0)  # the continuous PI
     i.s.exitInitializationMode()
     i.set(w=w)
     h = 1e-3
@@ -177,6 +177,42 @@ def test_motor_pi_law_against_hand_values(fmus):
         assert i.get("tau") == pytest.approx(kp * (100.0 * t - w) + ki * integ, rel=1e-12, abs=1e-12)
         assert i.get("w_set") == pytest.approx(100.0 * t, abs=1e-12)
         i.s.doStep(t, h)
+    i.close()
+
+
+def test_motor_sampled_controller_against_hand_values(fmus):
+    """The digital speed controller (Ts 1 ms, filter Tf 2 ms, kp 2, ki 30, set-point 100 rad/s)
+    stepped at 0.5 ms: sample 0 from w = 0 gives 203 N.m (e 100, integral 0.1), held at 0.5 ms
+    although w is 10 rad/s by then; sample 1 at 1 ms: w_f = 10 (1 - e^-0.5) = 3.934693, e =
+    96.065307, integral 0.1960653, tau = 198.0125724 N.m; the outputs are those of the sample taken
+    at the current time (the one the master reads and passes on).  A 2 ms step (a sample inside it)
+    logs a warning."""
+    i = Inst(fmus["Motor"])
+    i.set(mode=0, w_start=100.0, w_end=100.0, t_ramp_start=0.0, t_ramp_end=0.0, kp=2.0, ki=30.0,
+          tau_max=1e6, w_base=0.0, drive_sample_time=1e-3, speed_filter_time=2e-3)
+    i.s.exitInitializationMode()
+    i.set(w=0.0)
+    assert i.get("tau", "integ", "w_filtered") == pytest.approx([203.0, 0.1, 0.0], rel=1e-12)
+    i.s.doStep(0.0, 5e-4)
+    i.set(w=10.0)
+    assert i.get("tau") == pytest.approx(203.0, rel=1e-12)  # held between the samples
+    i.s.doStep(5e-4, 5e-4)
+    i.set(w=10.0)
+    assert i.get("w_filtered") == pytest.approx(3.934693403, rel=1e-9)
+    assert i.get("integ") == pytest.approx(0.1960653066, rel=1e-9)
+    assert i.get("tau") == pytest.approx(198.0125724, rel=1e-9)
+    # a new input at the sample instant before doStep: the sample follows the input last set,
+    # w_f = 20 (1 - e^-0.5) = 7.869387
+    i.set(w=20.0)
+    assert i.get("w_filtered") == pytest.approx(7.869386806, rel=1e-9)
+    assert i.get("tau") < 198.0125724
+    i.s.doStep(1e-3, 1e-3)  # 1 ms step: the next sample (2 ms) lies on its end
+    i.set(w=20.0)
+    # two samples of 20 after the first of 0: w_f = 20 (1 - e^-1) = 12.642411
+    assert i.get("w_filtered") == pytest.approx(12.64241118, rel=1e-9)
+    assert not any("contains a sample instant" in m for s, m in i.log)
+    i.s.doStep(2e-3, 2e-3)  # a sample (3 ms) strictly inside: the warning
+    assert any(s == 1 and "contains a sample instant" in m for s, m in i.log), i.log[-3:]
     i.close()
 
 

@@ -22,6 +22,12 @@ import fmu_manipulation_toolbox  # noqa: E402,F401  (test dependencies: a missin
 assert importlib.util.find_spec("ecospy") is not None, "pip install ecospy tbb (the test extra)"
 
 STOP = 0.1  # the container initialises without the loop values: 3 % apart at 0.05 s, 0.1 % at 0.1 s
+# (with the continuous PI of before).  The sampled speed controller makes the exchange scheme matter:
+# its sample at t sees the rotor speed of t (Gauss-Seidel) or of t - h (outputs read after doStep),
+# a one-sample delay in the speed loop; the containers and ecos read after doStep, so they are
+# compared with our master's snapshot exchange.  Measured at 0.1 s: ecos 0.3 %, the container
+# 0.8 % (w_input) and 1.6 % (w_gear) from it (the coupling mode rings at 127 Hz in these speeds).
+TOL = 0.02  # the container (ecos: 1 %)
 
 
 def _py(code: str, cwd=None, timeout=600):
@@ -42,8 +48,9 @@ def ours(fmu_build):
     from drivetrain_examples.acceleration_ssp import cosim_parameters
     from gearmesh_fmu.cosim import CoSimulation
     fmus = {k: fmu_build[1][k] for k in ("Motor", "GearMesh", "Load")}
-    return CoSimulation(fmus, CONNECTIONS, cosim_parameters(), order="jacobi", progress=False,
-                        record=["GearMesh.w_pinion", "GearMesh.w_gear"]).run(STOP, 1e-3)
+    return CoSimulation(fmus, CONNECTIONS, cosim_parameters(), order="jacobi", exchange="snapshot",
+                        progress=False, record=["GearMesh.w_pinion", "GearMesh.w_input",
+                                                "GearMesh.w_gear"]).run(STOP, 1e-3)
 
 
 def test_fmu_manipulation_toolbox_checker_is_clean(fmu_build):
@@ -72,13 +79,14 @@ def test_fmu_container_of_the_three_agrees_with_our_master(fmu_build, ours, tmp_
         from fmpy import simulate_fmu
         r = simulate_fmu({str(container)!r}, stop_time={STOP!r}, step_size=1e-3, output_interval=1e-3,
                          logger=lambda *a: None)
-        print("RESULT " + json.dumps({{"w_pinion": r["gearmesh.w_pinion"][-1], "w_gear": r["gearmesh.w_gear"][-1],
+        # (the container exposes the connected ports: the rotor speed w_input, not w_pinion)
+        print("RESULT " + json.dumps({{"w_input": r["gearmesh.w_input"][-1], "w_gear": r["gearmesh.w_gear"][-1],
                                        "t": r["time"][-1]}}))
     """))
     assert r["t"] == pytest.approx(STOP)
-    assert r["w_pinion"] > 5.0  # the reference run accelerating (about 32 rad/s at 0.1 s)
-    assert r["w_pinion"] == pytest.approx(ours["GearMesh.w_pinion"][-1], rel=0.01)
-    assert r["w_gear"] == pytest.approx(ours["GearMesh.w_gear"][-1], rel=0.01)
+    assert r["w_input"] > 5.0  # the reference run accelerating (about 32 rad/s at 0.1 s)
+    assert r["w_input"] == pytest.approx(ours["GearMesh.w_input"][-1], rel=TOL)
+    assert r["w_gear"] == pytest.approx(ours["GearMesh.w_gear"][-1], rel=TOL)
 
 
 def test_ecos_runs_the_ssp_and_agrees_with_our_master(fmu_build, ours, tmp_path):
