@@ -244,22 +244,31 @@ def xu_mu_pressure(Ph, R, vs, Ve, fp):
 
 
 @njit(cache=True, inline="always")
-def contact_mu_point(law, F_cell, frac, Rx, Ry, vs, Ve, fp):
-    """Friction coefficient (>= 0) and film parameter of one cell of a point-contact ellipse.
+def contact_mu_point(law, F_cell, frac, xi, Rx, Ry, Re, Rs, vs, Ve, fp):
+    """Friction coefficient (>= 0) and film parameter lambda of one cell of a point-contact ellipse.
 
-    The cell carries the share ``frac`` of the ellipse's load, so the ellipse load is
-    F_cell / frac; Ph is the ellipse's maximum Hertzian pressure, the film the Hamrock-Dowson
-    point-contact film; xu and mixed as for line contacts otherwise."""
+    The cell carries the share ``frac`` of the ellipse's load and lies at ``xi`` (its load centroid
+    on the major axis, in semi-axes).  Hertz (Hamrock-Brewe) with the principal relative radii Rx
+    (across) and Ry (along the major axis) gives the ellipse's maximum pressure p_max from the
+    ellipse load F = F_cell / frac; the cell's pressure is the peak across the ellipse at xi,
+    Ph = p_max sqrt(1 - xi^2).  xu: mu_EHL(Ph, R = Re, vs, Ve) with Re the relative radius along the
+    entrainment direction.  mixed: Hamrock-Dowson point-contact film written in the entrainment
+    frame -- radius Re, ellipticity k = 1.0339 (Rs/Re)^0.636 (Rs the radius across the entrainment;
+    for entrainment along the minor axis these are Rx and the Hertz ellipticity), load F -- then
+    lambda = h_min / sigma, f_lambda, mu = mu_EHL f^1.2 + mu_bd (1 - f)."""
     if law == LAW_NONE:
         return 0.0, 0.0
     if law == LAW_CONSTANT:
         return fp[FP_MU_CONST], 0.0
     F = F_cell / frac if frac > 0.0 else 0.0
-    a, b, Ph, k = hertz_point(F, Rx, Ry, fp[FP_E_RED])
-    mu_ehl = xu_mu_pressure(Ph, Rx, vs, Ve, fp)
+    a, b, pmax, k = hertz_point(F, Rx, Ry, fp[FP_E_RED])
+    x2 = xi * xi
+    Ph = pmax * math.sqrt(1.0 - x2) if x2 < 1.0 else 0.0
+    mu_ehl = xu_mu_pressure(Ph, Re, vs, Ve, fp)
     if law == LAW_XU:
         return mu_ehl, 0.0
-    h = film_thickness_hd_point(Rx, k, Ve, F, fp[FP_ETA0], fp[FP_PV], fp[FP_E_RED], fp[FP_LOAD_FLOOR])
+    ke = 1.0339 * (Rs / Re) ** 0.636 if Re > 0.0 else 1.0
+    h = film_thickness_hd_point(Re, ke, Ve, F, fp[FP_ETA0], fp[FP_PV], fp[FP_E_RED], fp[FP_LOAD_FLOOR])
     lam = h / fp[FP_SIGMA]
     f = load_share(lam)
     return mu_ehl * f ** 1.2 + fp[FP_MU_BD] * (1.0 - f), lam

@@ -84,8 +84,10 @@ N_RP = len(RP_NAMES)
 assert N_RP == RP_DTE_R2 + 1
 
 # ---- per-contact static columns (cs[], ci[]) and mode columns
-CS_WSHIFT, CS_H, CS_STAG, CS_B, CS_NU, CS_WK, CS_RX, CS_RY, CS_FRAC = range(9)
+CS_WSHIFT, CS_H, CS_STAG, CS_B, CS_NU, CS_WK, CS_XI, CS_SPARE, CS_FRAC = range(9)
 N_CS = 9
+# hypoid cells: CS_XI = the cell's load centroid on the ellipse's major axis (in semi-axes), CS_FRAC
+# = its share of the ellipse's load (the radii of curvature are per group, row GT_SC of gtab)
 CI_HALF, CI_SLOT, CI_SLICE, CI_GROUP = range(4)
 N_CI = 4
 MI_ACTIVE, MI_FLANK, MI_STUCK = 0, 1, 2
@@ -95,7 +97,9 @@ MF_SDIR, MF_T0 = 0, 1
 NVEC = 10
 GV_H0, GV_H1, GV_H2, GV_G0, GV_G1, GV_G2, GV_G3, GV_E0, GV_E1, GV_E2 = range(NVEC)
 GV_DH0, GV_DG0 = 10, 11  # slopes over sigma (tabulated groups)
-N_GV = 12
+GV_SC = 12  # per-group scalars (hypoid: Rx, Ry, Re, Rs in columns 0-3), from gtab row GT_SC if present
+GT_SC = NVEC
+N_GV = 13
 GI_OFF, GI_NT, GI_SLOT, GI_HALF = range(4)
 GS_S0, GS_DS = 0, 1
 (GW_P0, GW_P1, GW_P2, GW_V0, GW_V1, GW_V2, GW_U0, GW_U1, GW_U2, GW_U3, GW_W0, GW_W1, GW_W2,
@@ -162,6 +166,9 @@ def work_arrays(M):
         for r in range(NVEC):
             for j in range(n):
                 gcur[g, r, j] = gtab[off, r, j]
+        if gtab.shape[1] > GT_SC:
+            for j in range(n):
+                gcur[g, GV_SC, j] = gtab[off, GT_SC, j]
     return (np.zeros((nc, N_CW)), np.zeros(N_AX), np.zeros((nc, nc)), np.zeros(nc), np.zeros(nc, dtype=np.int64),
             gcur, np.zeros((G, N_GW)), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros((nc, n)))
 
@@ -220,6 +227,10 @@ def group_projections(y, M, W):
             for j in range(n):
                 gcur[g, GV_DH0, j] = (gtab[off + 1, GV_H0, j] - gtab[off, GV_H0, j]) * inv_ds
                 gcur[g, GV_DG0, j] = (gtab[off + 1, GV_G0, j] - gtab[off, GV_G0, j]) * inv_ds
+            if gtab.shape[1] > GT_SC:
+                for j in range(4):
+                    a0 = gtab[off, GT_SC, j]
+                    gcur[g, GV_SC, j] = a0 + fr * (gtab[off + 1, GT_SC, j] - a0)
         p0 = 0.0; p1 = 0.0; p2 = 0.0; v0 = 0.0; v1 = 0.0; v2 = 0.0
         u0 = 0.0; u1 = 0.0; u2 = 0.0; u3 = 0.0; w0 = 0.0; w1 = 0.0; w2 = 0.0; pd = 0.0
         for j in range(n):
@@ -361,7 +372,7 @@ def evaluate(t, y, dy, M, mi, mf, ext, W):
             R = r1n * r2n / (r1n + r2n) if (r1n > 0.0 and r2n > 0.0) else 0.0
         else:
             a = 0.0
-            R = cs[c, CS_RX]
+            R = 0.0
         if te == 3:
             e, de = te_value(te, tau, pair, umod, ci[c, CI_HALF], ci[c, CI_SLICE], tec, fpin, fgear, tegrid)
         elif ci[c, CI_HALF] == 0:
@@ -412,7 +423,8 @@ def evaluate(t, y, dy, M, mi, mf, ext, W):
         ve = 0.5 * (gw[g, GW_W0] + a * gw[g, GW_W1] + b * gw[g, GW_W2])
         aF = abs(F)
         if not par:
-            mu, lam = contact_mu_point(law, aF, cs[c, CS_FRAC], cs[c, CS_RX], cs[c, CS_RY], vs, ve, fp)
+            mu, lam = contact_mu_point(law, aF, cs[c, CS_FRAC], cs[c, CS_XI], gcur[g, GV_SC, 0], gcur[g, GV_SC, 1],
+                                       gcur[g, GV_SC, 2], gcur[g, GV_SC, 3], vs, ve, fp)
         elif law == 2:  # xu: scalar call on the hot path (same function as contact_mu uses)
             mu = xu_mu_scalar(aF / dl, R, vs, ve, xv0, xe, xl, xc, xb2, xb3, xb4, xb5, xb6, xb8, xcap)
             lam = 0.0

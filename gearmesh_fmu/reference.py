@@ -70,7 +70,7 @@ from scipy.integrate import solve_ivp
 from ._jit import njit
 from .drives import load_torque, pi_drive, ramp
 from .excitation import te_value
-from .friction import contact_mu
+from .friction import contact_mu, contact_mu_point, hertz_point
 from .stiffness import fourier_k, table_k
 
 # extras after the DOF block of the state (same as kernel / Simulator.y)
@@ -576,6 +576,227 @@ class ReferenceOracle:
                                                np.where(B > 0, 0, 1)))
 
 
+# --------------------------------------------------------------------------------------------
+# the hypoid mesh (gear_type 'hypoid'), written from the contact geometry
+# --------------------------------------------------------------------------------------------
+@njit(cache=True)
+def _map_contact_mu_point(law, F, frac, xi, Rx, Ry, Re, Rs, vs, ve, fp, mu, lam):
+    for i in range(F.shape[0]):
+        mu[i], lam[i] = contact_mu_point(law, F[i], frac[i], xi[i], Rx[i], Ry[i], Re[i], Rs[i], vs[i], ve[i], fp)
+
+
+class HypoidOracle(ReferenceOracle):
+    """The hypoid mesh from its contact geometry (hypoid.py's module docstring; docs/hypoid.md).
+
+    Per tooth pair (slot) at roll position sigma (= s): the table rows i, i+1 around sigma give the
+    contact point C, normal n, major-axis direction d, radii Rx, Ry; the Hertz ellipse at the nominal
+    load (friction.hertz_point) is cut into n_slices equal cells along d, each carrying its
+    Hertzian share of the pair's stiffness and sitting at its load centroid r = C + xi a d.  At each
+    of the two rows, from the displaced bodies: the normal approach n . (u_P - u_G) of the material
+    points (translations and tilts at r; the spins at C -- the ellipse moves with the contact), the
+    sliding speed along the local sliding direction and the entrainment speed along the local
+    entrainment direction (both the tangential parts of the rigid-rotation velocities at r), and the
+    generalised forces of a force at r (spin moments about C).  Between the rows every quantity is
+    interpolated linearly in sigma, as the kernel interpolates its vectors; the rate of the
+    deflection then gains sigma' d(delta)/d(sigma)."""
+
+    def __init__(self, model):
+        super().__init__(model)
+        hm = model.hypoid
+        tb = hm.table
+        self.C, self.nrm, self.dmaj = tb.C, tb.n, tb.d
+        self.k_pair, self.Rx_t, self.Ry_t = tb.k, tb.Rx, tb.Ry
+        self.n_rows = tb.rows
+        self.dsig = self.p_bt / (2.0 * math.pi / model.geo.z1) * (tb.roll[1] - tb.roll[0])  # r_ref d(roll)
+        self.O_P, self.O_G = np.array(model.geo.O_P), np.array(model.geo.O_G)
+        self.P_body, self.G_body = self.pinion_of_half[0], self.gear_of_half[0]
+        self.e1 = self.P_body.direction("theta")
+        self.e2 = self.G_body.direction("theta")
+        self.spin_ratio = model.geo.z1 / model.geo.z2
+        # cells: equal lengths over the major axis [-1, 1]; line load ~ (1 - xi^2)
+        N = int(model.ip[2])
+        edges = np.linspace(-1.0, 1.0, N + 1)
+        share = lambda x: 0.75 * (x - x ** 3 / 3.0)  # noqa: E731
+        moment = lambda x: 0.75 * (x ** 2 / 2.0 - x ** 4 / 4.0)  # noqa: E731
+        self.cell_share = share(edges[1:]) - share(edges[:-1])
+        self.cell_xi = (moment(edges[1:]) - moment(edges[:-1])) / self.cell_share
+        eps_c = tb.roll[-1] * model.geo.z1 / (2.0 * math.pi)
+        F_nom = max(abs(self.params["T_drive"]), 1.0) / self.r_b1 / max(eps_c, 1.0)
+        self.a_nom = np.array([hertz_point(F_nom, self.Rx_t[i], self.Ry_t[i], self.fp[1])[0]
+                               for i in range(self.n_rows)])
+
+    # ---------------------------------------------------------------- cell geometry at a table row
+    def cell_point(self, i, k):
+        return self.C[i] + self.cell_xi[k] * self.a_nom[i] * self.dmaj[i]
+
+    def rigid_directions(self, i, r):
+        """Sliding / entrainment unit directions (tangential) at r under rigid rotation and the
+        relative radii along / across the entrainment."""
+        n = self.nrm[i]
+        V1 = np.cross(self.e1, r - self.O_P)
+        V2 = self.spin_ratio * np.cross(self.e2, r - self.O_G)
+        slide = V1 - V2
+        roll = 0.5 * (V1 + V2)
+        slide = slide - (slide @ n) * n
+        roll = roll - (roll @ n) * n
+        e_s = slide / np.linalg.norm(slide)
+        e_e = roll / np.linalg.norm(roll)
+        sin2 = float(e_e @ self.dmaj[i]) ** 2
+        Re = 1.0 / ((1.0 - sin2) / self.Rx_t[i] + sin2 / self.Ry_t[i])
+        Rs = 1.0 / (sin2 / self.Rx_t[i] + (1.0 - sin2) / self.Ry_t[i])
+        return e_s, e_e, Re, Rs
+
+    def _split_motion(self, y, body):
+        """(translation, tilt rotation, spin rotation, velocity, tilt rate, spin rate) of a body."""
+        phi, v = self.phi(y), self.vel(y)
+        out = [np.zeros(3) for _ in range(6)]
+        for kind, j in body.index.items():
+            d = body.direction(kind)
+            slot = 2 if kind == "theta" else (1 if kind in ("thx", "thy") else 0)
+            out[slot] += phi[j] * d
+            out[3 + slot] += v[j] * d
+        return out
+
+    def _force_on(self, body, force, r, C, O):
+        """Generalised forces on a body's DOFs of a force at r (tilt moments about O at r, the spin
+        moment with the contact point's arm C - O)."""
+        Q = np.zeros(self.n)
+        for kind, j in body.index.items():
+            d = body.direction(kind)
+            if kind == "theta":
+                Q[j] = d @ np.cross(C - O, force)
+            elif kind in ("thx", "thy"):
+                Q[j] = d @ np.cross(r - O, force)
+            else:
+                Q[j] = d @ force
+        return Q
+
+    def _force_all_at(self, body, force, r, O):
+        """Generalised forces of a force at r, every moment with the arm r - O (friction)."""
+        return self._force_on(body, force, r, r, O)
+
+    # ---------------------------------------------------------------- the contacts of a mode
+    def contacts(self, y, mode):
+        idx = mode.idx
+        s_all, u_all, pair_all, tau_all = self.contact_positions(y[0])
+        s, u_local, pair, tau = s_all[idx], u_all[idx], pair_all[idx], tau_all[idx]
+        flank = mode.flank[idx]
+        w_ref = self.w_ref(y)
+        sdot = self.r_b1 * w_ref
+        e, e_rate = self.excitation(tau, pair, u_local, idx, w_ref)
+        m = idx.size
+        tP, thP, spP, vP, omtP, omsP = self._split_motion(y, self.P_body)
+        tG, thG, spG, vG, omtG, omsG = self._split_motion(y, self.G_body)
+        omP, omG = omtP + omsP, omtG + omsG
+        keys = ("d0", "dv", "vs", "ve", "Rx", "Ry", "Re", "Rs")
+        node = {kk: np.zeros((m, 2)) for kk in keys}
+        frac = np.zeros(m); xi = np.zeros(m); i0 = np.zeros(m, dtype=np.int64); fr = np.zeros(m)
+        geom = []
+        for c, cidx in enumerate(idx):
+            k = int(self.slice[cidx])
+            x = min(max(s[c] / self.dsig, 0.0), self.n_rows - 1.0)
+            i = min(int(x), self.n_rows - 2)
+            i0[c], fr[c] = i, x - i
+            frac[c], xi[c] = self.cell_share[k], self.cell_xi[k]
+            g = []
+            for q, ii in enumerate((i, i + 1)):
+                n = self.nrm[ii]
+                r = self.cell_point(ii, k)
+                Cc = self.C[ii]
+                rP, rG, cP, cG = r - self.O_P, r - self.O_G, Cc - self.O_P, Cc - self.O_G
+                # normal approach of the material points (spins at the contact point)
+                dP = tP + np.cross(thP, rP) + np.cross(spP, cP)
+                dG = tG + np.cross(thG, rG) + np.cross(spG, cG)
+                uP = vP + np.cross(omtP, rP) + np.cross(omsP, cP)
+                uG = vG + np.cross(omtG, rG) + np.cross(omsG, cG)
+                node["d0"][c, q] = n @ (dP - dG)
+                node["dv"][c, q] = n @ (uP - uG)
+                # surface velocities at r (every rotation at r)
+                VP = vP + np.cross(omP, rP)
+                VG = vG + np.cross(omG, rG)
+                e_s, e_e, Re, Rs = self.rigid_directions(ii, r)
+                node["vs"][c, q] = e_s @ (VP - VG)
+                node["ve"][c, q] = 0.5 * e_e @ (VP + VG)
+                node["Rx"][c, q], node["Ry"][c, q] = self.Rx_t[ii], self.Ry_t[ii]
+                node["Re"][c, q], node["Rs"][c, q] = Re, Rs
+                g.append((n, r, Cc, e_s))
+            geom.append(g)
+        lin = {kk: (1.0 - fr) * node[kk][:, 0] + fr * node[kk][:, 1] for kk in keys}
+        geo_rate = sdot * (node["d0"][:, 1] - node["d0"][:, 0]) / self.dsig
+        delta = lin["d0"] - e
+        delta_rate = lin["dv"] + geo_rate - e_rate
+        # stiffness: the tooth pair's table value times the cell's Hertzian share
+        k_pair, slope = np.zeros(m), np.zeros(m)
+        _map_table_k(s, self.pe_s0, self.pe_ds, self.pe_table, k_pair, slope)
+        k = k_pair * frac * self.k_scale
+        k_rate = slope * sdot * frac * self.k_scale
+        gap = self.flank_gap(delta, flank)
+        F = self.contact_force(k, gap, delta_rate, flank)
+        mu, lam = np.zeros(m), np.zeros(m)
+        _map_contact_mu_point(self.law, np.abs(F), frac, xi, lin["Rx"], lin["Ry"], lin["Re"], lin["Rs"], lin["vs"],
+                              lin["ve"], self.fp, mu, lam)
+        direction = mode.sdir[idx] if self.direction_held else np.sign(lin["vs"])
+        f1 = -direction * mu * np.abs(F)
+        return dict(idx=idx, s=s, tau=tau, pair=pair, flank=flank, e=e, e_rate=e_rate, k=k, k_rate=k_rate,
+                    delta=delta, delta_rate=delta_rate, g=gap, F=F, F_elastic=k * gap, v_s=lin["vs"], v_e=lin["ve"],
+                    mu=mu, lam=lam, f1=f1, geo_rate=geo_rate, frac_row=fr, geom=geom)
+
+    def mesh_forces(self, c):
+        """Normal force F n at the cell point on the gear (-F n on the pinion), friction f1 e_s on the
+        pinion (-f1 e_s on the gear), each at the two table rows and interpolated."""
+        Qn = np.zeros(self.n)
+        Qf = np.zeros(self.n)
+        for j, g in enumerate(c["geom"]):
+            f = c["frac_row"][j]
+            for q, (n, r, Cc, e_s) in enumerate(g):
+                wgt = (1.0 - f) if q == 0 else f
+                Fn = c["F"][j] * n
+                Ff = c["f1"][j] * e_s
+                Qn += wgt * (self._force_on(self.P_body, -Fn, r, Cc, self.O_P)
+                             + self._force_on(self.G_body, Fn, r, Cc, self.O_G))
+                Qf += wgt * (self._force_all_at(self.P_body, Ff, r, self.O_P)
+                             + self._force_all_at(self.G_body, -Ff, r, self.O_G))
+        return Qn, Qf
+
+    def _geo_rate(self, y, c):
+        return c["geo_rate"]
+
+    def sliding_acceleration(self, y, dy, c):
+        """d v_s/dt of each contact: the interpolated e_s . (a_P - a_G) at the cell point plus the
+        rate sigma' d(v_s)/d(sigma) from the table interpolation (zero for a constant geometry)."""
+        n = self.n
+        ydot_v = dy[1 + n:1 + 2 * n]
+        yy = y.copy()
+        yy[1 + n:1 + 2 * n] = ydot_v  # velocities replaced by accelerations: e_s . (a_P - a_G)
+        a_t = self._split_motion(yy, self.P_body), self._split_motion(yy, self.G_body)
+        # the rigid-rotation part of the acceleration enters through the spin accelerations
+        vP, omP = a_t[0][3], a_t[0][4] + a_t[0][5]
+        vG, omG = a_t[1][3], a_t[1][4] + a_t[1][5]
+        out = np.zeros(c["idx"].size)
+        sdot = self.r_b1 * self.w_ref(y)
+        for j, g in enumerate(c["geom"]):
+            f = c["frac_row"][j]
+            vals = []
+            for (n_, r, Cc, e_s) in g:
+                vals.append(e_s @ ((vP + np.cross(omP, r - self.O_P)) - (vG + np.cross(omG, r - self.O_G))))
+            acc = (1.0 - f) * vals[0] + f * vals[1]
+            # sigma' d(v_s)/d(sigma): v_s at the two rows with the current velocities
+            Vp, Vg = self._split_motion(y, self.P_body), self._split_motion(y, self.G_body)
+            vv = []
+            for (n_, r, Cc, e_s) in g:
+                vv.append(e_s @ ((Vp[3] + np.cross(Vp[4] + Vp[5], r - self.O_P))
+                                 - (Vg[3] + np.cross(Vg[4] + Vg[5], r - self.O_G))))
+            out[j] = acc + sdot * (vv[1] - vv[0]) / self.dsig
+        return out
+
+
+def oracle_for(model) -> ReferenceOracle:
+    """The reference oracle of a built Model (the hypoid's for gear_type 'hypoid')."""
+    if model.params.get("gear_type") == "hypoid":
+        return HypoidOracle(model)
+    return ReferenceOracle(model)
+
+
 def _settle(oracle: ReferenceOracle, t, y, mode: Mode, rounds: int = 4) -> int:
     """Switch (in place) every contact at its flank bound or its friction reversal, within
     SIMULTANEOUS_DELTA / SIMULTANEOUS_VS, that is moving toward it.  Returns the number switched."""
@@ -643,7 +864,7 @@ def reference_run(sim_or_params, t_end: float, dt_output: float, rtol: float = 1
     wall0 = time.perf_counter()
     sim = _initial(sim_or_params)
     from . import kernel as K
-    oracle = ReferenceOracle(sim.model)
+    oracle = oracle_for(sim.model)
     oracle.ext[:] = sim.ext
     y = sim.y.copy()
     t = float(sim.t)

@@ -22,16 +22,19 @@ from __future__ import annotations
 
 import warnings
 import zlib
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from gearmesh_fmu import kernel as K
 from gearmesh_fmu.parameters import resolve
-from gearmesh_fmu.reference import Mode, ReferenceOracle, reference_run
+from gearmesh_fmu.reference import Mode, oracle_for, reference_run
 from gearmesh_fmu.simulation import Simulator
 
 warnings.filterwarnings("ignore", message="profile shifts")
+
+HYPOID_TCA = Path(__file__).resolve().parent / "data" / "hypoid_tca_example.csv"
 
 
 def _sim(case, **overrides):
@@ -60,6 +63,12 @@ RHS_CONFIGS = [
     ("herringbone_marine", dict(body_dofs=6, torque_split=0.7)),
     ("helical_hshl", dict(J_input=0.05, k_input_shaft=2e5, J_output=0.4, k_output_shaft=5e5,
                           friction_model="constant", mu_const=0.05)),
+    # hypoid (14 DOF): built-in mean-point geometry; a tooth-contact table whose contact point,
+    # major axis, radii, stiffness and unloaded error vary over the engagement
+    ("hypoid", dict()),  # mixed friction
+    ("hypoid", dict(friction_model="xu", backlash=20e-6)),
+    ("hypoid", dict(tca_file=str(HYPOID_TCA), friction_model="constant", mu_const=0.1)),
+    ("hypoid", dict(tca_file=str(HYPOID_TCA), friction_model="mixed", backlash=10e-6)),
 ]
 
 
@@ -84,12 +93,13 @@ def _random_state(sim, rng):
 def test_rhs_equals_oracle_at_random_states(case, ov):
     sim = _sim(case, w_pinion_start=100.0, **ov)
     m = sim.model
-    oracle = ReferenceOracle(m)
+    oracle = oracle_for(m)
     oracle.ext[:] = sim.ext
     nc = m.n_contacts
     # deterministic seed (str hash() is salted per process)
-    rng = np.random.default_rng(zlib.crc32((case + str(sorted(ov.items()))).encode()))
-    for _ in range(8):  # 10 configurations x 8 states = 80 random states
+    key = {k: (Path(v).name if k == "tca_file" else v) for k, v in ov.items()}
+    rng = np.random.default_rng(zlib.crc32((case + str(sorted(key.items()))).encode()))
+    for _ in range(8):  # 14 configurations x 8 states = 112 random states
         y = _random_state(sim, rng)
         t = rng.uniform(0.0, 0.5)
         active = oracle.in_mesh(y[0])
@@ -118,12 +128,13 @@ def test_rhs_equals_oracle_at_random_states(case, ov):
         # sums of signed terms (forces) to 1e-10 of the sum of the magnitudes; positive sums rel.
         # (1e-10 rather than 1e-12 throughout: the kernel is compiled with fast-math reassociation)
         force_scale = 1e-10 * np.abs(c["F"]).sum()
+        arm = max(m.r("T1T2"), m.r("r_b2"))  # a moment arm of the pair (hypoid: T1T2 = 0)
         for ax, name, atol in ((K.AX_S, "F_mesh", force_scale), (K.AX_SF, "F_friction", force_scale),
                                (K.AX_MUM, "mu_mean", 0.0), (K.AX_PLOSS, "P_loss", 0.0),
                                (K.AX_EMESH, "E_mesh", 0.0), (K.AX_FMX, "F_mesh_x", force_scale),
                                (K.AX_FMY, "F_mesh_y", force_scale), (K.AX_FMZ, "F_mesh_z", force_scale),
-                               (K.AX_M1, "M_friction_pinion", force_scale * m.r("T1T2")),
-                               (K.AX_M2, "M_friction_gear", force_scale * m.r("T1T2"))):
+                               (K.AX_M1, "M_friction_pinion", force_scale * arm),
+                               (K.AX_M2, "M_friction_gear", force_scale * arm)):
             np.testing.assert_allclose(aux[ax], agg[name], rtol=1e-10, atol=atol, err_msg=name)
 
 
