@@ -193,20 +193,43 @@ def regime(lam: float) -> str:
 # ------------------------------------------------------------------------------------------------
 # point contacts (the cells of a hypoid contact ellipse)
 # ------------------------------------------------------------------------------------------------
-@njit(cache=True, inline="always")
+def hertz_ellipse(Rx, Ry, E_red):
+    """Exact Hertz point contact (Johnson, Contact Mechanics, section 4.2) for principal relative radii
+    Rx, Ry [m]: the coefficients (ca, cb) of the semi-axes a = ca F^(1/3) along the larger radius and
+    b = cb F^(1/3) across it, for a load F [N].  With A = 1/(2 max(Rx, Ry)) <= B = 1/(2 min(Rx, Ry)),
+    the eccentricity e = sqrt(1 - b^2/a^2) solves B/A = [(a/b)^2 E(e) - K(e)] / [K(e) - E(e)] and
+    a^3 = 3 F (K - E) / (2 pi E* e^2 A), E* = E'/2 (K, E complete elliptic integrals of modulus e);
+    a circle (Rx = Ry = R) gives a^3 = 3 F R / (4 E*)."""
+    from scipy.optimize import brentq
+    from scipy.special import ellipe, ellipk
+    if Rx <= 0.0 or Ry <= 0.0:
+        raise ValueError(f"hertz_ellipse: radii must be > 0 (Rx = {Rx!r}, Ry = {Ry!r})")
+    R_big, R_small = max(Rx, Ry), min(Rx, Ry)
+    Es = 0.5 * E_red
+    if R_big / R_small - 1.0 < 1e-9:
+        c = (3.0 * R_small / (4.0 * Es)) ** (1.0 / 3.0)
+        return c, c
+    A, B = 0.5 / R_big, 0.5 / R_small
+
+    def g(e):
+        m = e * e
+        return (ellipe(m) / (1.0 - m) - ellipk(m)) / (ellipk(m) - ellipe(m)) - B / A
+
+    e = brentq(g, 1e-6, 1.0 - 1e-15, xtol=1e-15, rtol=1e-15)
+    m = e * e
+    ca = (3.0 * (ellipk(m) - ellipe(m)) / (2.0 * math.pi * Es * m * A)) ** (1.0 / 3.0)
+    return ca, ca * math.sqrt(1.0 - m)
+
+
 def hertz_point(F, Rx, Ry, E_red):
-    """Hertzian point contact (Hamrock-Brewe approximations): semi-axes a (across the rolling
-    direction), b (along it), maximum pressure p_max [Pa] and ellipticity k = a/b, for a load F [N],
-    radii Rx (rolling direction) and Ry [m]."""
-    if F <= 0.0 or Rx <= 0.0 or Ry <= 0.0:
-        return 0.0, 0.0, 0.0, 1.0
-    ar = Ry / Rx
-    k = 1.0339 * ar ** 0.636
-    eps = 1.0003 + 0.5968 / ar
-    R = Rx * Ry / (Rx + Ry)
-    a = (6.0 * k * k * eps * F * R / (math.pi * E_red)) ** (1.0 / 3.0)
-    b = (6.0 * eps * F * R / (math.pi * k * E_red)) ** (1.0 / 3.0)
-    return a, b, 3.0 * F / (2.0 * math.pi * a * b), k
+    """Hertzian point contact for a load F [N]: semi-axes a (along the larger radius), b, maximum
+    pressure p_max [Pa] and ellipticity k = a/b (:func:`hertz_ellipse`)."""
+    ca, cb = hertz_ellipse(Rx, Ry, E_red)
+    if F <= 0.0:
+        return 0.0, 0.0, 0.0, ca / cb
+    f3 = F ** (1.0 / 3.0)
+    a, b = ca * f3, cb * f3
+    return a, b, 3.0 * F / (2.0 * math.pi * a * b), ca / cb
 
 
 @njit(cache=True, inline="always")
@@ -244,13 +267,13 @@ def xu_mu_pressure(Ph, R, vs, Ve, fp):
 
 
 @njit(cache=True, inline="always")
-def contact_mu_point(law, F_cell, frac, xi, Rx, Ry, Re, Rs, vs, Ve, fp):
+def contact_mu_point(law, F_cell, frac, xi, ca, cb, Re, Rs, vs, Ve, fp):
     """Friction coefficient (>= 0) and film parameter lambda of one cell of a point-contact ellipse.
 
     The cell carries the share ``frac`` of the ellipse's load and lies at ``xi`` (its load centroid
-    on the major axis, in semi-axes).  Hertz (Hamrock-Brewe) with the principal relative radii Rx
-    (across) and Ry (along the major axis) gives the ellipse's maximum pressure p_max from the
-    ellipse load F = F_cell / frac; the cell's pressure is the peak across the ellipse at xi,
+    on the major axis, in semi-axes).  The ellipse (load F = F_cell / frac) has the Hertz semi-axes
+    a = ca F^(1/3), b = cb F^(1/3) (:func:`hertz_ellipse`) and the maximum pressure
+    p_max = 3 F / (2 pi a b); the cell's pressure is the peak across the ellipse at xi,
     Ph = p_max sqrt(1 - xi^2).  xu: mu_EHL(Ph, R = Re, vs, Ve) with Re the relative radius along the
     entrainment direction.  mixed: Hamrock-Dowson point-contact film written in the entrainment
     frame -- radius Re, ellipticity k = 1.0339 (Rs/Re)^0.636 (Rs the radius across the entrainment;
@@ -261,9 +284,11 @@ def contact_mu_point(law, F_cell, frac, xi, Rx, Ry, Re, Rs, vs, Ve, fp):
     if law == LAW_CONSTANT:
         return fp[FP_MU_CONST], 0.0
     F = F_cell / frac if frac > 0.0 else 0.0
-    a, b, pmax, k = hertz_point(F, Rx, Ry, fp[FP_E_RED])
+    Ph = 0.0
     x2 = xi * xi
-    Ph = pmax * math.sqrt(1.0 - x2) if x2 < 1.0 else 0.0
+    if F > 0.0 and x2 < 1.0:
+        f3 = F ** (1.0 / 3.0)
+        Ph = 3.0 * f3 / (2.0 * math.pi * ca * cb) * math.sqrt(1.0 - x2)
     mu_ehl = xu_mu_pressure(Ph, Re, vs, Ve, fp)
     if law == LAW_XU:
         return mu_ehl, 0.0

@@ -47,12 +47,12 @@ from typing import Any
 import numpy as np
 
 from . import kernel as K
-from .friction import friction_params, hertz_point, law_code, reduced_modulus
+from .friction import friction_params, hertz_ellipse, law_code, reduced_modulus
 from .log import warn_once
 from .parameters import ParameterError
 from .topology import KINDS6, NVEC, Body, Structure, _add_spring, _disc, _rows, assemble
 
-GT_SC = NVEC  # gtab row of the per-group scalars (Rx, Ry, Re, Rs) = kernel.GT_SC
+GT_SC = NVEC  # gtab row of the per-group scalars (ca, cb, Re, Rs) = kernel.GT_SC
 
 TCA_COLUMNS = ("roll_angle", "x", "y", "z", "nx", "ny", "nz", "k", "te_unloaded", "Rx", "Ry", "ux", "uy", "uz")
 TCA_OPTIONAL = ("te_loaded",)
@@ -362,6 +362,8 @@ def read_tca(path) -> PairTable:
     for c in ("k", "Rx", "Ry"):
         if np.any(col[c] < 0) or (c != "k" and np.any(col[c] <= 0)):
             raise bad(f"column {c} must be {'>= 0' if c == 'k' else '> 0'}")
+    if np.any(col["Ry"] < col["Rx"]):
+        raise bad("Ry (along the major axis) must be >= Rx (across it) in every row")
     nt = roll.size
     grid = np.linspace(roll[0], roll[-1], nt)
 
@@ -408,6 +410,8 @@ class HypoidMesh:
     w: np.ndarray  # cell shares (N,)
     xi: np.ndarray  # cell load centroids on the major axis (N,)
     a_nom: np.ndarray  # semi-major axis of the nominal ellipse per row
+    ca: np.ndarray  # Hertz coefficients a = ca F^(1/3), b = cb F^(1/3) per row
+    cb: np.ndarray
     F_nom: float
     O_P: np.ndarray
     O_G: np.ndarray
@@ -449,7 +453,8 @@ def hypoid_mesh(geo: HypoidGeometry, table: PairTable, p, r_ref: float) -> Hypoi
     E_red = reduced_modulus(p["E_pinion"], p["nu_pinion"], p["E_gear"], p["nu_gear"])
     eps_c = table.roll[-1] * geo.z1 / (2.0 * math.pi)
     F_nom = max(abs(float(p["T_drive"])), 1.0) / r_ref / max(eps_c, 1.0)
-    a_nom = np.array([hertz_point(F_nom, table.Rx[i], table.Ry[i], E_red)[0] for i in range(table.rows)])
+    cab = np.array([hertz_ellipse(table.Rx[i], table.Ry[i], E_red) for i in range(table.rows)])
+    a_nom = cab[:, 0] * F_nom ** (1.0 / 3.0)
     O_P, O_G = np.array(geo.O_P), np.array(geo.O_G)
     e1, e2 = np.array(geo.e1), np.array(geo.e2)
     ratio = geo.z1 / geo.z2
@@ -465,7 +470,8 @@ def hypoid_mesh(geo: HypoidGeometry, table: PairTable, p, r_ref: float) -> Hypoi
             r[k, i] = table.C[i] + xi[k] * a_nom[i] * table.d[i]
             es[k, i], ee[k, i], Re[k, i], Rs[k, i] = cell_directions(r[k, i], table.n[i], table.d[i], table.Rx[i],
                                                                      table.Ry[i], O_P, O_G, e1, e2, ratio)
-    return HypoidMesh(geo=geo, table=table, sigma=table.roll * r_ref, w=w, xi=xi, a_nom=a_nom, F_nom=F_nom, O_P=O_P,
+    return HypoidMesh(geo=geo, table=table, sigma=table.roll * r_ref, w=w, xi=xi, a_nom=a_nom, ca=cab[:, 0],
+                      cb=cab[:, 1], F_nom=F_nom, O_P=O_P,
                       O_G=O_G, e1=e1, e2=e2, ratio=ratio, r=r, es=es, ee=ee, Re=Re, Rs=Rs, conjugacy=conj)
 
 
@@ -540,7 +546,7 @@ def hypoid_structure(p, geo: HypoidGeometry) -> Structure:
 def cell_vectors(P: Body, G: Body, mesh: HypoidMesh, k: int, i: int, n: int) -> np.ndarray:
     """The kernel rows of cell k at table row i: H0 (normal), G0 (sliding), E0 (entrainment sum) over
     the DOFs (topology.py: h_P = [d . n | k . (r_P x n)], h_G = -[d . n | k . (r_G x n)]; E_G = +), and
-    the scalar row (Rx, Ry, Re, Rs).  r is the cell's point, except in the spin entries of H0, which
+    the scalar row (ca, cb, Re, Rs).  r is the cell's point, except in the spin entries of H0, which
     take the contact point's (the ellipse moves with the contact)."""
     V = np.zeros((NVEC + 1, n))
     rc = mesh.r[k, i]
@@ -558,7 +564,7 @@ def cell_vectors(P: Body, G: Body, mesh: HypoidMesh, k: int, i: int, n: int) -> 
     _rows(G, rG, es, -1.0, n, V[K.GV_G0], True)
     _rows(P, rP, ee, 1.0, n, V[K.GV_E0], True)
     _rows(G, rG, ee, 1.0, n, V[K.GV_E0], True)
-    V[GT_SC, :4] = (mesh.table.Rx[i], mesh.table.Ry[i], mesh.Re[k, i], mesh.Rs[k, i])
+    V[GT_SC, :4] = (mesh.ca[i], mesh.cb[i], mesh.Re[k, i], mesh.Rs[k, i])
     return V
 
 

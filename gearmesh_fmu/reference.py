@@ -70,7 +70,7 @@ from scipy.integrate import solve_ivp
 from ._jit import njit
 from .drives import load_torque, pi_drive, ramp
 from .excitation import te_value
-from .friction import contact_mu, contact_mu_point, hertz_point
+from .friction import contact_mu, contact_mu_point, hertz_ellipse
 from .stiffness import fourier_k, table_k
 
 # extras after the DOF block of the state (same as kernel / Simulator.y)
@@ -580,9 +580,9 @@ class ReferenceOracle:
 # the hypoid mesh (gear_type 'hypoid'), written from the contact geometry
 # --------------------------------------------------------------------------------------------
 @njit(cache=True)
-def _map_contact_mu_point(law, F, frac, xi, Rx, Ry, Re, Rs, vs, ve, fp, mu, lam):
+def _map_contact_mu_point(law, F, frac, xi, ca, cb, Re, Rs, vs, ve, fp, mu, lam):
     for i in range(F.shape[0]):
-        mu[i], lam[i] = contact_mu_point(law, F[i], frac[i], xi[i], Rx[i], Ry[i], Re[i], Rs[i], vs[i], ve[i], fp)
+        mu[i], lam[i] = contact_mu_point(law, F[i], frac[i], xi[i], ca[i], cb[i], Re[i], Rs[i], vs[i], ve[i], fp)
 
 
 class HypoidOracle(ReferenceOracle):
@@ -590,7 +590,7 @@ class HypoidOracle(ReferenceOracle):
 
     Per tooth pair (slot) at roll position sigma (= s): the table rows i, i+1 around sigma give the
     contact point C, normal n, major-axis direction d, radii Rx, Ry; the Hertz ellipse at the nominal
-    load (friction.hertz_point) is cut into n_slices equal cells along d, each carrying its
+    load (friction.hertz_ellipse) is cut into n_slices equal cells along d, each carrying its
     Hertzian share of the pair's stiffness and sitting at its load centroid r = C + xi a d.  At each
     of the two rows, from the displaced bodies: the normal approach n . (u_P - u_G) of the material
     points (translations and tilts at r; the spins at C -- the ellipse moves with the contact), the
@@ -622,8 +622,9 @@ class HypoidOracle(ReferenceOracle):
         self.cell_xi = (moment(edges[1:]) - moment(edges[:-1])) / self.cell_share
         eps_c = tb.roll[-1] * model.geo.z1 / (2.0 * math.pi)
         F_nom = max(abs(self.params["T_drive"]), 1.0) / self.r_b1 / max(eps_c, 1.0)
-        self.a_nom = np.array([hertz_point(F_nom, self.Rx_t[i], self.Ry_t[i], self.fp[1])[0]
-                               for i in range(self.n_rows)])
+        cab = np.array([hertz_ellipse(self.Rx_t[i], self.Ry_t[i], self.fp[1]) for i in range(self.n_rows)])
+        self.ca, self.cb = cab[:, 0], cab[:, 1]
+        self.a_nom = self.ca * F_nom ** (1.0 / 3.0)
 
     # ---------------------------------------------------------------- cell geometry at a table row
     def cell_point(self, i, k):
@@ -688,7 +689,7 @@ class HypoidOracle(ReferenceOracle):
         tP, thP, spP, vP, omtP, omsP = self._split_motion(y, self.P_body)
         tG, thG, spG, vG, omtG, omsG = self._split_motion(y, self.G_body)
         omP, omG = omtP + omsP, omtG + omsG
-        keys = ("d0", "dv", "vs", "ve", "Rx", "Ry", "Re", "Rs")
+        keys = ("d0", "dv", "vs", "ve", "ca", "cb", "Re", "Rs")
         node = {kk: np.zeros((m, 2)) for kk in keys}
         frac = np.zeros(m); xi = np.zeros(m); i0 = np.zeros(m, dtype=np.int64); fr = np.zeros(m)
         geom = []
@@ -717,7 +718,7 @@ class HypoidOracle(ReferenceOracle):
                 e_s, e_e, Re, Rs = self.rigid_directions(ii, r)
                 node["vs"][c, q] = e_s @ (VP - VG)
                 node["ve"][c, q] = 0.5 * e_e @ (VP + VG)
-                node["Rx"][c, q], node["Ry"][c, q] = self.Rx_t[ii], self.Ry_t[ii]
+                node["ca"][c, q], node["cb"][c, q] = self.ca[ii], self.cb[ii]
                 node["Re"][c, q], node["Rs"][c, q] = Re, Rs
                 g.append((n, r, Cc, e_s))
             geom.append(g)
@@ -733,7 +734,7 @@ class HypoidOracle(ReferenceOracle):
         gap = self.flank_gap(delta, flank)
         F = self.contact_force(k, gap, delta_rate, flank)
         mu, lam = np.zeros(m), np.zeros(m)
-        _map_contact_mu_point(self.law, np.abs(F), frac, xi, lin["Rx"], lin["Ry"], lin["Re"], lin["Rs"], lin["vs"],
+        _map_contact_mu_point(self.law, np.abs(F), frac, xi, lin["ca"], lin["cb"], lin["Re"], lin["Rs"], lin["vs"],
                               lin["ve"], self.fp, mu, lam)
         direction = mode.sdir[idx] if self.direction_held else np.sign(lin["vs"])
         f1 = -direction * mu * np.abs(F)
