@@ -109,14 +109,23 @@ def cmd_params(args):
     return 0
 
 
-def cmd_geometry(args):
+def _geometry(p):
+    """The pair's geometry (checked): parallel axes (geometry.py) or hypoid (hypoid.py)."""
+    if p["gear_type"] == "hypoid":
+        from .hypoid import hypoid_geometry
+        return hypoid_geometry(p)
     from .geometry import build_geometry
-    g = build_geometry(_params(args))
+    return build_geometry(p)
+
+
+def cmd_geometry(args):
+    p = _params(args)
+    g = _geometry(p)
     d = g.summary()
     if args.json:
         print(json.dumps(d, indent=2, sort_keys=True))
     else:
-        for k, unit, what in GEOMETRY_TEXT:
+        for k, unit, what in (HYPOID_GEOMETRY_TEXT if p["gear_type"] == "hypoid" else GEOMETRY_TEXT):
             v = d[k]
             if unit == "mm":
                 v = v * 1e3
@@ -125,6 +134,18 @@ def cmd_geometry(args):
         print("(lengths in mm here; 'gearmesh geometry --json' gives every value in SI units: m, deg)")
     return 0
 
+
+#: the same for a hypoid pair (hypoid.HypoidGeometry.summary)
+HYPOID_GEOMETRY_TEXT = (
+    ("z1", "", "teeth of the pinion"), ("z2", "", "teeth of the gear"), ("offset", "mm", "offset of the axes"),
+    ("gamma1_deg", "deg", "pitch angle, pinion"), ("Gamma2_deg", "deg", "pitch angle, gear"),
+    ("psi1_deg", "deg", "mean spiral angle, pinion"), ("psi2_deg", "deg", "mean spiral angle, gear"),
+    ("eps_prime_deg", "deg", "offset angle in the pitch plane"), ("alpha_n_deg", "deg", "normal pressure angle"),
+    ("r1m", "mm", "mean pitch radius, pinion"), ("r2m", "mm", "mean pitch radius, gear"),
+    ("A2m", "mm", "mean cone distance, gear"), ("r_b1", "mm", "directional rotation radius, pinion"),
+    ("r_b2", "mm", "directional rotation radius, gear"), ("Rx", "mm", "relative profile radius at the mean point"),
+    ("eps_alpha", "", "contact ratio"),
+)
 
 #: (summary key, unit shown, meaning) of the text output of 'gearmesh geometry'
 GEOMETRY_TEXT = (
@@ -247,11 +268,10 @@ def cmd_study(args):
 def _check_study_parameters(mod, sargs) -> None:
     """The study's case and --set values, checked (one-line error, exit 2) before any point runs;
     values without effect are warned about as in 'gearmesh simulate'."""
-    from .geometry import build_geometry
     case = getattr(sargs, "case", None) or getattr(mod, "CASE", None)
     sets = _overrides(getattr(sargs, "set", None) or [])
     p = resolve(case=case, overrides=sets)
-    build_geometry(p)
+    _geometry(p)
     raw = {k.strip(): v for k, v in (item.split("=", 1) for item in getattr(sargs, "set", None) or [])}
     for name, reason in without_effect(p, sets):
         _warn(f"--set {name}={raw.get(name, sets[name])} has no effect: {reason}")

@@ -381,6 +381,11 @@ def resolve(case: str | None = None, config_file: str | Path | None = None,
 # reason is formatted with the resolved values.
 _MASSES = ("m_pinion", "m_gear", "J_pinion", "J_gear")
 _XU = ("xu_b1", "xu_b2", "xu_b3", "xu_b4", "xu_b5", "xu_b6", "xu_b7", "xu_b8", "xu_b9")
+_HYPOID = ("offset", "pitch_angle_pinion_deg", "pitch_angle_gear_deg", "spiral_angle_deg", "contact_ratio",
+           "k_tooth_pair", "R_lengthwise", "tca_file")
+_PARALLEL_ONLY = ("m_n", "beta_deg", "beta_b_deg", "x_pinion_shift", "x_gear_shift", "center_distance_set", "x_split",
+                  "ha_star", "c_star", "body_dofs", "stiffness_model", "C_R", "torque_split", "k_shaft_pinion",
+                  "k_shaft_gear", "kt_shaft_pinion", "kt_shaft_gear", "kr_shaft_pinion", "kr_shaft_gear")
 PRECEDENCE: list[tuple[tuple[str, ...], Any, str]] = [
     # one parameter takes precedence over another
     (("beta_deg",), lambda v: v["beta_b_deg"] > 0,
@@ -424,6 +429,12 @@ PRECEDENCE: list[tuple[tuple[str, ...], Any, str]] = [
      "it seeds the second half of a herringbone with te_model 'profile_random' (here {gear_type!r}, "
      "{te_model!r})"),
     (("stagger",), lambda v: v["gear_type"] != "herringbone", "gear_type = {gear_type!r} (used by 'herringbone')"),
+    (_HYPOID, lambda v: v["gear_type"] != "hypoid", "gear_type = {gear_type!r} (used by 'hypoid')"),
+    (_PARALLEL_ONLY, lambda v: v["gear_type"] == "hypoid",
+     "gear_type = 'hypoid': its geometry comes from the hypoid blank data or the tca_file, its mesh stiffness from "
+     "k_tooth_pair or the table, and it has 6-DOF bodies"),
+    (("contact_ratio", "k_tooth_pair", "R_lengthwise"), lambda v: v["gear_type"] == "hypoid" and v["tca_file"] != "",
+     "tca_file = {tca_file!r} is given: the table sets the contact ratio, the tooth-pair stiffness and the radii"),
     (("T_drive",), lambda v: v["drive_mode"] == "speed_pi", "drive_mode = 'speed_pi' (the PI sets the torque)"),
     (("T_drive_start",), lambda v: v["drive_mode"] != "torque_ramp",
      "drive_mode = {drive_mode!r} (used by 'torque_ramp')"),
@@ -439,11 +450,13 @@ def without_effect(values: Mapping[str, Any], names) -> list[tuple[str, str]]:
     the resolved ``values``: another parameter takes precedence, or a model choice leaves it unused."""
     names = set(names)
     out = []
+    seen = set()
     for params, test, reason in PRECEDENCE:
-        hit = [n for n in params if n in names]
+        hit = [n for n in params if n in names and n not in seen]
         if hit and test(values):
             text = reason.format(**values)
             out.extend((n, text) for n in hit)
+            seen.update(hit)
     order = {p.name: i for i, p in enumerate(PARAMETERS_LIST)}
     return sorted(out, key=lambda x: order[x[0]])
 

@@ -21,6 +21,7 @@ STUDIES = {
     "friction-models": "gearmesh_fmu.studies.friction_models",
     "sweep": "gearmesh_fmu.studies.sweep",
     "mu-map": "gearmesh_fmu.studies.mu_map",
+    "hypoid": "gearmesh_fmu.studies.hypoid",
 }
 
 #: one line per study for ``gearmesh study --help`` (no import needed); docs/study_*.md has the rest
@@ -33,6 +34,8 @@ DESCRIPTIONS = {
              "without friction (docs/study_sweep.md)",
     "mu-map": "friction coefficient along the path of contact, mean mu and efficiency maps over speed and "
               "load, film parameter and regime (docs/study_mu_map.md)",
+    "hypoid": "hypoid pair 10/43: mu_mix over a mesh cycle and its mean over speed and load, dynamic response "
+              "with the time-varying mu_mix against constant mu = 0.1 (docs/study_hypoid.md)",
 }
 
 
