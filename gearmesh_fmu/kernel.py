@@ -27,7 +27,11 @@ a_c the position along the path (parallel axes: a = s; hypoid cells: 0), b_c the
 ellipse coordinate.  The group vectors are projected once per evaluation, so a contact costs a
 handful of flops.  Groups with a table (hypoid tooth-contact analysis) interpolate their vectors at
 the group coordinate sigma (the tooth pair's position) every evaluation; their rate term
-sigma' dH0/dsigma . phi enters delta' (as a' H1 . phi does for parallel axes).
+sigma' dH0/dsigma . phi enters delta' (as a' H1 . phi does for parallel axes).  Hypoid groups (one
+ellipse cell of one tooth pair, hypoid.py) also carry a row of scalars in gtab (row GT_SC: the Hertz
+coefficients ca, cb and the radii Re, Rs along / across the entrainment), interpolated likewise, for
+friction.contact_mu_point; the cell's share of the ellipse load and its position on the major axis
+are the contact columns CS_FRAC and CS_XI.
 
 Contact c = (half, slot j, slice k).  Slot j holds one tooth pair at a time: with the helix's
 mesh phase tau_h = r_b1 theta_ref / p_bt + tau0 + stagger_h and u = tau_h + j, the pair number is
