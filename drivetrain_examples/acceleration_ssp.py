@@ -65,6 +65,9 @@ def explicit_parameters(reference: dict | None = None) -> dict[str, dict[str, tu
                 typed[k] = ("Integer", p.choices.index(v) if isinstance(v, str) else int(v))
             elif isinstance(v, bool) or (p is not None and p.kind == "bool"):
                 typed[k] = ("Boolean", bool(v))
+            elif p is not None and p.kind == "str":
+                if v != p.default:  # (e.g. tca_file; an empty default needs no binding)
+                    typed[k] = ("String", str(v))
             elif isinstance(v, int) or (p is not None and p.kind == "int") or k == "mode":
                 typed[k] = ("Integer", int(v))
             else:
@@ -101,9 +104,12 @@ def ssd_text(stop_time: float = 1.0) -> str:
         L.append(f'              <ssv:ParameterSet version="1.0" name="{comp}_parameters">')
         L.append('                <ssv:Parameters>')
         for k, (typ, v) in params[comp].items():
-            val = ("true" if v else "false") if typ == "Boolean" else (
-                str(v) if typ == "Integer" else repr(float(v)))
-            L.append(f'                  <ssv:Parameter name={quoteattr(k)}><ssv:{typ} value="{val}"/>'
+            if typ == "String":
+                val = quoteattr(v)
+            else:
+                val = '"' + (("true" if v else "false") if typ == "Boolean" else (
+                    str(v) if typ == "Integer" else repr(float(v)))) + '"'
+            L.append(f'                  <ssv:Parameter name={quoteattr(k)}><ssv:{typ} value={val}/>'
                      '</ssv:Parameter>')
         L.append('                </ssv:Parameters>')
         L.append('              </ssv:ParameterSet>')

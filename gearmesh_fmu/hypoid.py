@@ -705,6 +705,10 @@ def _geometry_for_table(geo: HypoidGeometry, table: PairTable) -> HypoidGeometry
         raise ParameterError(f"parameter 'tca_file' = {table.source!r} is invalid: at the middle row the normal does "
                              f"not drive the gear forward when the pinion turns about +Y (lambda_p = {lam_p:.4g} m)")
     eps_c = table.roll[-1] * geo.z1 / (2.0 * math.pi)
+    if eps_c < 1.0:
+        raise ParameterError(f"parameter 'tca_file' = {table.source!r} is invalid: its roll angles span "
+                             f"{table.roll[-1]:.6g} rad, less than one pitch 2 pi / z_pinion = {2 * math.pi / geo.z1:.6g} "
+                             f"rad (contact ratio {eps_c:.4g} < 1)")
     p_bt = lam_p * 2.0 * math.pi / geo.z1
     tup = lambda v: tuple(float(x) for x in v)  # noqa: E731
     return replace(geo, P=tup(Cm), O_P=tup(O_P), O_G=tup(O_G), e2=tup(e2), n=tup(nm), t=tup(table.d[i]),

@@ -398,6 +398,12 @@ def test_conjugacy_of_tables(tmp_path):
      "increase strictly"),
     ("roll_angle,x,y,z,nx,ny,nz,k,te_unloaded,Rx,Ry,ux,uy,uz\n0,0,0,0,1,0,0,1,0,1,1,0,1,0\n1,0,0,0,1,0,0,1,0,x,1,0,1,0\n"
      "2,0,0,0,1,0,0,1,0,1,1,0,1,0\n", "not a number"),
+    ("roll_angle,x,y,z,nx,ny,nz,k,te_unloaded,Rx,Ry,ux,uy,uz\n" + "".join(
+        f"{0.1 * i},-0.0292,0.1354,0.0384,0.688,0.514,0.512,1e8,0,0.027,1.0,0.69,-0.68,-0.25\n" for i in range(3)),
+     "less than one pitch"),
+    ("roll_angle,x,y,z,nx,ny,nz,k,te_unloaded,Rx,Ry,ux,uy,uz\n" + "".join(
+        f"{0.4 * i},-0.0292,0.1354,0.0384,0.688,0.514,0.512,1e8,0,0.5,0.1,0.69,-0.68,-0.25\n" for i in range(3)),
+     "Ry .* must be >= Rx"),
 ])
 def test_bad_table_refused(tmp_path, text, match):
     f = tmp_path / "t.csv"
