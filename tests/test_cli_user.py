@@ -24,6 +24,7 @@ from gearmesh_fmu.geometry import build_geometry
 from gearmesh_fmu.parameters import PARAMETERS, PRECEDENCE, ParameterError, case_names, resolve, without_effect
 
 ROOT = Path(__file__).resolve().parent.parent
+HYPOID_TCA = ROOT / "tests" / "data" / "hypoid_tca_example.csv"
 CLI = [sys.executable, "-m", "gearmesh_fmu.cli"]
 
 
@@ -307,6 +308,10 @@ def _changed(p, name):
     v = p[name]
     if spec.kind == "bool":
         return not v
+    if spec.kind == "choice":
+        return next(c for c in spec.choices if c != v)
+    if spec.kind == "str":  # (tca_file: a valid table, so that a run that did read it would change)
+        return str(HYPOID_TCA) if name == "tca_file" else v + "x"
     if spec.kind == "int":
         return v + 1 if spec.hi is None or v + 1 <= spec.hi else v - 1
     lo = spec.lo if spec.lo is not None else -1e9
@@ -324,6 +329,7 @@ _RULE_CASES = [
     ("helical_hshl", dict(friction_model="none", te_model="sine")),
     ("helical_stickslip", dict(friction_model="constant", stick_slip=False, drive_mode="speed_pi")),
     ("herringbone_accel", dict(te_model="none", drive_mode="torque_ramp")),
+    ("hypoid", dict(tca_file=str(HYPOID_TCA))),  # parallel-axis parameters; the table's precedence
 ]
 
 
@@ -361,7 +367,11 @@ def test_every_rule_is_exercised_and_would_notice_an_effective_value():
 @pytest.mark.parametrize("case", case_names())
 def test_named_cases_default_to_a_loaded_run_with_a_speed_limit(case):
     p = resolve(case)
-    g = build_geometry(p)
+    if p["gear_type"] == "hypoid":  # base radii: the directional rotation radii of the mean point
+        from gearmesh_fmu.hypoid import hypoid_geometry
+        g = hypoid_geometry(p)
+    else:
+        g = build_geometry(p)
     assert p["w_pinion_max"] > 0
     if p["drive_mode"] == "torque":
         # a balanced load (independent: the torque ratio of the base radii) at a speed within the limit
