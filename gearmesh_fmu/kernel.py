@@ -27,7 +27,11 @@ a_c the position along the path (parallel axes: a = s; hypoid cells: 0), b_c the
 ellipse coordinate.  The group vectors are projected once per evaluation, so a contact costs a
 handful of flops.  Groups with a table (hypoid tooth-contact analysis) interpolate their vectors at
 the group coordinate sigma (the tooth pair's position) every evaluation; their rate term
-sigma' dH0/dsigma . phi enters delta' (as a' H1 . phi does for parallel axes).
+sigma' dH0/dsigma . phi enters delta' (as a' H1 . phi does for parallel axes).  Hypoid groups (one
+ellipse cell of one tooth pair, hypoid.py) also carry a row of scalars in gtab (row GT_SC: the Hertz
+coefficients ca, cb and the radii Re, Rs along / across the entrainment), interpolated likewise, for
+friction.contact_mu_point; the cell's share of the ellipse load and its position on the major axis
+are the contact columns CS_FRAC and CS_XI.
 
 Contact c = (half, slot j, slice k).  Slot j holds one tooth pair at a time: with the helix's
 mesh phase tau_h = r_b1 theta_ref / p_bt + tau0 + stagger_h and u = tau_h + j, the pair number is
@@ -84,8 +88,10 @@ N_RP = len(RP_NAMES)
 assert N_RP == RP_DTE_R2 + 1
 
 # ---- per-contact static columns (cs[], ci[]) and mode columns
-CS_WSHIFT, CS_H, CS_STAG, CS_B, CS_NU, CS_WK, CS_RX, CS_RY, CS_FRAC = range(9)
+CS_WSHIFT, CS_H, CS_STAG, CS_B, CS_NU, CS_WK, CS_XI, CS_SPARE, CS_FRAC = range(9)
 N_CS = 9
+# hypoid cells: CS_XI = the cell's load centroid on the ellipse's major axis (in semi-axes), CS_FRAC
+# = its share of the ellipse's load (the radii of curvature are per group, row GT_SC of gtab)
 CI_HALF, CI_SLOT, CI_SLICE, CI_GROUP = range(4)
 N_CI = 4
 MI_ACTIVE, MI_FLANK, MI_STUCK = 0, 1, 2
@@ -95,7 +101,9 @@ MF_SDIR, MF_T0 = 0, 1
 NVEC = 10
 GV_H0, GV_H1, GV_H2, GV_G0, GV_G1, GV_G2, GV_G3, GV_E0, GV_E1, GV_E2 = range(NVEC)
 GV_DH0, GV_DG0 = 10, 11  # slopes over sigma (tabulated groups)
-N_GV = 12
+GV_SC = 12  # per-group scalars (hypoid: Hertz ca, cb, radii Re, Rs in columns 0-3), from gtab row GT_SC
+GT_SC = NVEC
+N_GV = 13
 GI_OFF, GI_NT, GI_SLOT, GI_HALF, GI_C0, GI_C1 = range(6)  # table offset and length, slot, half,
 N_GI = 6  # and the group's contacts c0 <= c < c1 (contacts are stored group by group)
 GS_S0, GS_DS = 0, 1
@@ -163,6 +171,9 @@ def work_arrays(ip, cs, gtab, ginfo):
         for r in range(NVEC):
             for j in range(n):
                 gcur[g, r, j] = gtab[off, r, j]
+        if gtab.shape[1] > GT_SC:
+            for j in range(n):
+                gcur[g, GV_SC, j] = gtab[off, GT_SC, j]
     return (np.zeros((nc, N_CW)), np.zeros(N_AX), np.zeros((nc, nc)), np.zeros(nc), np.zeros(nc, dtype=np.int64),
             gcur, np.zeros((G, N_GW)), np.zeros((3, n)), np.zeros((nc, n)))
 
@@ -214,6 +225,10 @@ def _refresh_group(g, y, ip, rp, stag, gtab, ginfo, gsig, gcur, gw):
     for j in range(n):
         gcur[g, GV_DH0, j] = (gtab[off + 1, GV_H0, j] - gtab[off, GV_H0, j]) * inv_ds
         gcur[g, GV_DG0, j] = (gtab[off + 1, GV_G0, j] - gtab[off, GV_G0, j]) * inv_ds
+    if gtab.shape[1] > GT_SC:
+        for j in range(4):
+            a0 = gtab[off, GT_SC, j]
+            gcur[g, GV_SC, j] = a0 + fr * (gtab[off + 1, GT_SC, j] - a0)
 
 
 @njit(cache=True, fastmath=FAST)
@@ -393,7 +408,7 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, sta
                 R = r1n * r2n / (r1n + r2n) if (r1n > 0.0 and r2n > 0.0) else 0.0
             else:
                 a = 0.0
-                R = cs[c, CS_RX]
+                R = 0.0
             if te == 3:
                 e, de = te_value(te, tau, pair, umod, ci[c, CI_HALF], ci[c, CI_SLICE], tec, fpin, fgear, tegrid)
             elif ci[c, CI_HALF] == 0:
@@ -442,7 +457,8 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, sta
             ve = 0.5 * (gW0 + a * gW1 + b * gW2)
             aF = abs(F)
             if not par:
-                mu, lam = contact_mu_point(law, aF, cs[c, CS_FRAC], cs[c, CS_RX], cs[c, CS_RY], vs, ve, fp)
+                mu, lam = contact_mu_point(law, aF, cs[c, CS_FRAC], cs[c, CS_XI], gcur[g, GV_SC, 0], gcur[g, GV_SC, 1],
+                                           gcur[g, GV_SC, 2], gcur[g, GV_SC, 3], vs, ve, fp)
             elif law == 2:  # xu: scalar call on the hot path (same function as contact_mu uses)
                 mu = xu_mu_scalar(aF / dl, R, vs, ve, xv0, xe, xl, xc, xb2, xb3, xb4, xb5, xb6, xb8, xcap)
                 lam = 0.0
