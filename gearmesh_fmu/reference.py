@@ -1009,11 +1009,14 @@ def reference_run(sim_or_params, t_end: float, dt_output: float, rtol: float = 1
 
         # the segment ends at the controller's next sample at the latest (rows at that instant are
         # written by the next segment, after the sample)
-        t_stop = min(t_end, oracle.next_sample(y))
+        t_samp = oracle.next_sample(y)
+        tol_s = 1e-15 * max(1.0, abs(t_end))
+        at_sample = t_samp <= t_end + tol_s  # (a sample at t_end too: its row shows that sample)
+        t_stop = min(t_end, t_samp)
         t_eval = t_out[i_out:]
         n_keep = t_eval.size
-        if t_stop < t_end:  # rows before the sample, then the sample instant itself (not a row)
-            t_eval = t_eval[t_eval < t_stop - 1e-15 * max(1.0, abs(t_stop))]
+        if at_sample:  # rows before the sample, then the sample instant itself (not a row)
+            t_eval = t_eval[t_eval < t_stop - tol_s]
             n_keep = t_eval.size
             t_eval = np.append(t_eval, t_stop)
         sol = solve_ivp(fun, (t, t_stop), y, method=method, rtol=rtol, atol=atol, events=events,
@@ -1027,13 +1030,19 @@ def reference_run(sim_or_params, t_end: float, dt_output: float, rtol: float = 1
             record(i_out + j, sol.t[j], sol.y[:, j])
         i_out += n_new
         if sol.status == 0:  # reached t_end or the next sample
-            if t_stop >= t_end:
+            if not at_sample:
                 t = t_end
                 break
             y = sol.y[:, -1].copy()
             t = t_stop
             oracle.sample(t, y)
             stats["samples"] = stats.get("samples", 0) + 1
+            if t_stop >= t_end - tol_s:  # the last sample at t_end: its rows, then done
+                while i_out < t_out.size:
+                    record(i_out, t_out[i_out], y)
+                    i_out += 1
+                t = t_end
+                break
             continue
         # which event fired (the earliest)
         fired = [(te[0], k) for k, te in enumerate(sol.t_events) if te.size]

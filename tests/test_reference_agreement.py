@@ -15,6 +15,8 @@ Two kinds of check:
     profile_random TE: the kernel steps across the kinks of the piecewise-linear error field (jumps
       of de/dt in the damping force; the oracle locates them), so it converges at first order there:
       measured 8e-5 (F_mesh), asserted 1e-3;
+    the digital speed controller with the motor rotor (reference_run, 2 ms): measured 6e-5, asserted
+      3e-4;
     backlash with separation (herringbone_marine, 50 N.m, 600 rad/s, started undeflected in free
       flight -- the static start would load the teeth and separate them at once): measured 9e-4 at
       the default step, 3e-5 at 4x steps_per_period; asserted 3e-3 and 2e-4.
@@ -70,6 +72,8 @@ RHS_CONFIGS = [
     ("hypoid", dict(friction_model="xu", backlash=20e-6)),
     ("hypoid", dict(tca_file=str(HYPOID_TCA), friction_model="constant", mu_const=0.1)),
     ("hypoid", dict(tca_file=str(HYPOID_TCA), friction_model="mixed", backlash=10e-6)),
+    # the digital speed controller's held torque on the motor rotor (reference_run)
+    ("reference_run", dict()),
 ]
 
 
@@ -170,6 +174,11 @@ RUNS = [
     # at 40 steps per period: the speed-PI drive starts saturated here (set-point 0, speed 100 rad/s)
     # and the kink of its torque limit is not located, so this case converges at first order
     ("herringbone_accel_pi_drive", "herringbone_accel", dict(steps_per_period=40.0), 3e-3, 1e-3, 3e-3),
+    # the digital speed controller (samples every 1 ms, torque held; both stop at the samples) on the
+    # motor rotor and its coupling: measured 5.9e-5 (F_mesh), the same case with the continuous PI
+    # 4.9e-5 (the kernel's error on this 9-DOF case, not the sampling)
+    ("sampled_drive_rotor", "reference_run", dict(w_start=100.0, w_end=105.0, t_ramp_end=2e-3), 2e-3,
+     3e-4, 3e-4),
     ("backlash_separation", "herringbone_marine", dict(T_drive=50.0, w_pinion_start=600.0, start_static=False), 2e-3, 3e-3,
      1e-2),
 ]
