@@ -386,7 +386,7 @@ def plot_result(res, path, detail: dict | None = None, analysis=None, gp: dict |
     a = ax[0]
     a.plot(t, res["GearMesh.w_pinion"] * rpm, label="pinion")
     a.plot(t, res["GearMesh.w_gear"] * rpm, label="gear")
-    a.plot(t, res["Motor.w_set"] * rpm, "k--", lw=0.8, label="Motor set-point (pinion)")
+    a.plot(t, res["Motor.w_set"] * rpm, "k--", lw=0.8, label="Motor set-point (motor rotor)")
     a.set_ylabel("speed [rpm]")
     a.legend(loc="upper left", fontsize=8)
     a2 = a.twinx()  # the same pinion curve read as mesh frequency: f_mesh = z1 n / 60
@@ -394,7 +394,7 @@ def plot_result(res, path, detail: dict | None = None, analysis=None, gp: dict |
     a2.set_ylim(lo * z1 / 60.0, hi * z1 / 60.0)
     a2.set_ylabel(f"mesh frequency\nz1 n1 / 60 [Hz] (z1 = {z1})", fontsize=8)
     a = ax[1]
-    a.plot(t, res["Motor.tau"], label="drive torque on the pinion shaft (Motor.tau)")
+    a.plot(t, res["Motor.tau"], label="drive torque on the motor rotor (Motor.tau)")
     a.plot(t, res["Load.tau"], label="load torque on the gear shaft (Load.tau)")
     a.plot(t, res["Load.tau"] * z1 / z2, "--", color="tab:orange", lw=0.9,
            label=f"load torque referred to the pinion (Load.tau × {z1}/{z2})")
