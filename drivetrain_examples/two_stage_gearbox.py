@@ -80,6 +80,8 @@ def parameters() -> dict[str, dict]:
             q = PARAMETERS.get(k)
             if q is None or not (q.group == "model" or k in GEAR_EXTRA):
                 continue
+            if q.kind == "str" and v == q.default:  # (e.g. tca_file: an empty default needs no value)
+                continue
             vals[k] = q.choices.index(v) if q.kind == "choice" else v
         p[comp] = vals
     return p
