@@ -144,6 +144,23 @@ def check_settings(stop_time: float, step_size: float, detail_dt: float = 0.0,
                          "(at most 2e7; 0 = no high-rate log)")
 
 
+def _check_sample_time(step_size: float, motor: dict) -> None:
+    """Warn (one line) when the communication step does not divide the Motor's controller sample
+    time: samples inside a step see the speed of the step start, a delay the drive does not have
+    (docs/fmus.md, "Communication step and accuracy")."""
+    if motor.get("mode", "speed_pi") not in ("speed_pi", 0):
+        return
+    ts = float(motor.get("drive_sample_time", 0.0))
+    if ts <= 0.0:
+        return
+    n = ts / step_size
+    if abs(n - round(n)) > 1e-6 * max(n, 1.0) or round(n) < 1:
+        from gearmesh_fmu.log import warn_once
+        warn_once(f"--step = {step_size!r} s does not divide the Motor's drive_sample_time = {ts!r} s: "
+                  f"controller samples inside a step see the speed of the step start (a delay the "
+                  f"drive does not have; the reference run goes unstable at 5e-3 s); use a step that divides it")
+
+
 def prepare_output(out_dir) -> tuple[Path, bool]:
     """Create the output folder and check it is writable, before anything runs.
 
@@ -202,6 +219,7 @@ def run_acceleration(out_dir: str | Path | None = "out/acceleration_run",
     gp = gearmesh_parameters(params)
     w_max = max(abs(float(params["Motor"].get("w_end", 0.0))), abs(float(params["Motor"].get("w_start", 0.0))))
     check_settings(stop_time, step_size, detail_dt if out_dir is not None else 0.0, w_max, int(gp["z_pinion"]))
+    _check_sample_time(step_size, params["Motor"])
     out = created = None
     if out_dir is not None:
         out, created = prepare_output(out_dir)

@@ -59,3 +59,20 @@ def test_main_job_cosimulation_energy_balance_includes_rotor_and_coupling(runs):
     W = np.trapezoid(d["tau_drive"] * d["v_theta_input"], d["t"])
     assert d["W_in"][-1] == pytest.approx(W, rel=1e-3)
     assert d["W_in"][-1] > 1e4
+
+
+def test_a_step_that_does_not_divide_the_sample_time_is_warned_about():
+    """The main job warns (one line) when samples of the Motor's controller would fall inside a
+    communication step (2 ms against 1 ms: the 2 ms row of the accuracy table), not at 1 or 0.5 ms
+    or without the sampled controller."""
+    from drivetrain_examples.acceleration_run import _check_sample_time
+    from gearmesh_fmu.log import capture
+    motor = {"mode": "speed_pi", "drive_sample_time": 1e-3}
+    for h, warned in ((2e-3, True), (3e-4, True), (1e-3, False), (5e-4, False), (1e-4, False)):
+        with capture() as msgs:
+            _check_sample_time(h, motor)
+        assert bool([m for m in msgs if "does not divide the Motor's drive_sample_time" in m]) == warned, h
+    for m in ({"mode": "speed_pi", "drive_sample_time": 0.0}, {"mode": "torque_ramp", "drive_sample_time": 1e-3}):
+        with capture() as msgs:
+            _check_sample_time(2e-3, m)
+        assert not msgs
