@@ -220,7 +220,9 @@ def test_bad_parameter_and_bad_input_from_c(c_host, unpacked):
     assert any("'w' = nan" in e and "not a finite number" in e for e in err), lg
     assert any("'w' = inf" in e for e in err), lg
     assert not [x for x in lg if x[0] == 4], lg  # never fatal
-    assert values(p.stdout)[0][0] == pytest.approx(0.0 - 5.0 * 1e-3)  # integ = (w_set - w) h, w_set = 0
+    # the digital controller (default Ts = 1 ms): integ read at 1 ms holds the samples at 0 and at
+    # 1 ms, each Ts (w_set - w) with w_set = 0, w = 5
+    assert values(p.stdout)[0][0] == pytest.approx(2 * (0.0 - 5.0) * 1e-3)
     # Load and GearMesh: a bad range, an unknown case
     for u, (name, val) in ((ld, ("load_ramp_time", -2.0)), (g, ("case", "no_such_case"))):
         cmd = "sets" if u.var[name].type == "String" else "setr"
