@@ -24,7 +24,10 @@ Simulink".
 Then ``modelDescription.xml`` is post-processed: ``<UnitDefinitions>`` and ``unit=`` on every
 Real, ``min``/``max`` from the parameter registry, ``<DefaultExperiment>``, and a complete
 ``<ModelStructure>`` (``<Outputs>`` with the true input dependencies and ``<InitialUnknowns>``,
-which pythonfmu omits).  Finally every FMU is checked with ``fmpy.validation.validate_fmu``.
+which pythonfmu omits).  Finally every FMU is checked with ``fmpy.validation.validate_fmu``,
+and the FMUs that run the numba kernel are run once in a fresh process (two 1 ms steps), so that
+the kernel is compiled into numba's on-disk cache for the FMUs' content-addressed package folder
+at build time and not in the user's first process (``--no-warm`` skips this).
 """
 from __future__ import annotations
 
@@ -33,8 +36,10 @@ import importlib
 import io
 import math
 import shutil
+import subprocess
 import sys
 import tempfile
+import time
 import zipfile
 from pathlib import Path
 from xml.dom.minidom import parseString
@@ -55,6 +60,14 @@ FMUS = {
 #: model identifier -> slave scripts bundled too, as {script: unique module name}; their own
 #: helper import ("_gmfmu_common_<suffix>") is renamed to this FMU's
 EXTRA_MODULES = {"GearMeshCompliant": {"gearmesh_mesh_fmu.py": "_gmfmu_mesh_compliant"}}
+#: the FMUs that run the numba kernel (warmed at build time, see warm_up)
+KERNEL_FMUS = ("GearMesh", "GearMeshCompliant")
+
+_WARM_SCRIPT = """
+import sys
+import fmpy
+fmpy.simulate_fmu(sys.argv[1], stop_time=2e-3, step_size=1e-3, output_interval=1e-3)
+"""
 
 _BASE = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 #: SI unit strings used by the FMUs -> (base-unit exponents, factor)
@@ -373,10 +386,33 @@ def build_one(model: str, dest: Path, validate: bool = True, verbose: bool = Tru
     return out
 
 
+def warm_up(fmu: Path, verbose: bool = True, env: dict | None = None) -> float:
+    """Run the built FMU for two 1 ms steps in a fresh process (the user's path: fmpy loads it,
+    the FMU materialises its bundled package in ~/.cache/gearmesh_fmu/fmu-packages/<hash>/ and
+    imports it from there), so that numba compiles the kernel into its on-disk cache now; a user's
+    first process then loads the compiled kernel instead of compiling it (docs/performance.md,
+    "First run").  Returns the seconds it took; raises BuildError if the FMU fails to run."""
+    t0 = time.perf_counter()
+    r = subprocess.run([sys.executable, "-c", _WARM_SCRIPT, str(fmu)], capture_output=True, text=True,
+                       cwd=tempfile.gettempdir(), env=env)  # (not the repo: the FMU must import its own bundle)
+    dt = time.perf_counter() - t0
+    if r.returncode != 0:
+        tail = (r.stderr or r.stdout).strip().splitlines()[-5:]
+        raise BuildError(f"{fmu}: the warm-up run failed (exit {r.returncode}):\n  " + "\n  ".join(tail))
+    if verbose:
+        print(f"warmed the kernel cache with {fmu.name} ({dt:.1f} s)")
+    return dt
+
+
 def build_all(dest: str | Path = ROOT / "dist", models=None, validate: bool = True,
-              verbose: bool = True, native_layer: bool = True) -> dict[str, Path]:
+              verbose: bool = True, native_layer: bool = True, warm: bool = True) -> dict[str, Path]:
     dest = Path(dest)
-    return {m: build_one(m, dest, validate, verbose, native_layer) for m in (models or list(FMUS))}
+    built = {m: build_one(m, dest, validate, verbose, native_layer) for m in (models or list(FMUS))}
+    if warm:
+        for m in KERNEL_FMUS:
+            if m in built:
+                warm_up(built[m], verbose)
+    return built
 
 
 def main(argv=None) -> int:
@@ -391,6 +427,9 @@ def main(argv=None) -> int:
                     help="do not write drivetrain_examples/acceleration_run.ssp and two_stage_gearbox.ssp "
                          "from the built FMUs")
     ap.add_argument("-q", "--quiet", action="store_true", help="print nothing on success")
+    ap.add_argument("--no-warm", action="store_true",
+                    help="do not run GearMesh/GearMeshCompliant once after building (that run compiles "
+                         "the kernel into numba's cache, so that a user's first run does not)")
     ap.add_argument("--pythonfmu-wrapper", action="store_true",
                     help="keep pythonfmu's own C++ wrapper as the Linux binary instead of the project's "
                          "native layer (for comparisons only: it does not run in plain C hosts)")
@@ -400,7 +439,7 @@ def main(argv=None) -> int:
         ap.error(f"unknown model(s) {', '.join(bad)}: choose from {', '.join(FMUS)}")
     try:
         built = build_all(args.dest, args.models or None, not args.no_validate, not args.quiet,
-                          native_layer=not args.pythonfmu_wrapper)
+                          native_layer=not args.pythonfmu_wrapper, warm=not args.no_warm)
         if not args.no_ssp and set(built) == set(FMUS):
             from drivetrain_examples.acceleration_ssp import build_ssp
             from drivetrain_examples.two_stage_gearbox import build_ssp as build_two_stage

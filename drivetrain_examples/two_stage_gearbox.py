@@ -159,6 +159,10 @@ def ssd_text(stop_time: float = 0.2) -> str:
                 typ, val = "Boolean", "true" if v else "false"
             elif isinstance(v, int):
                 typ, val = "Integer", str(v)
+            elif isinstance(v, str):  # (e.g. tca_file; the empty default is left unbound)
+                if not v:
+                    continue
+                typ, val = "String", quoteattr(v)[1:-1]
             else:
                 typ, val = "Real", repr(float(v))
             L.append(f'            <ssv:Parameter name={quoteattr(k)}><ssv:{typ} value="{val}"/></ssv:Parameter>')

@@ -69,6 +69,7 @@ def n_state(n_dof: int) -> int:
 (IP_NHALF, IP_P, IP_N, IP_LAW, IP_STIFF, IP_TE, IP_STICK, IP_DRIVE, IP_LOAD, IP_FREEZE, IP_TEGRID,
  IP_NDOF, IP_IREF, IP_MESH) = range(14)
 N_IP = 14
+IP_ODOF = N_IP  # then the output roles: ip[IP_ODOF + 2 row + q] (rows OD_*, up to 2 DOFs, -1 = none)
 MESH_PARALLEL, MESH_HYPOID = 0, 1
 
 # ---- real parameters rp[]
@@ -77,15 +78,15 @@ RP_NAMES = (
     "k_u", "dl", "c_per_k", "B2", "k_fourier", "mu_s", "kappa",
     "T_drive", "T_drive_start", "w_start", "w_end", "t0", "t1", "kp", "ki", "tau_max", "w_base",
     "load_tau0", "load_c1", "load_c2", "load_ramp", "k_scale", "pe_s0", "pe_ds", "t_tol", "v_tol",
-    "dte_r1", "dte_r2",
+    "dte_r1", "dte_r2", "stag0", "stag1",
 )
 (RP_R_B1, RP_R_B2, RP_P_BT, RP_G_ALPHA, RP_T1A, RP_T1T2, RP_CB, RP_SB, RP_TAU0,
  RP_K_U, RP_DL, RP_C_PER_K, RP_B2, RP_K_FOURIER, RP_MU_S, RP_KAPPA,
  RP_T_DRIVE, RP_T_DRIVE_START, RP_W_START, RP_W_END, RP_T0, RP_T1, RP_KP, RP_KI, RP_TAU_MAX, RP_W_BASE,
  RP_LOAD_TAU0, RP_LOAD_C1, RP_LOAD_C2, RP_LOAD_RAMP, RP_K_SCALE, RP_PE_S0, RP_PE_DS, RP_T_TOL, RP_V_TOL,
- RP_DTE_R1, RP_DTE_R2) = range(37)
+ RP_DTE_R1, RP_DTE_R2, RP_STAG0, RP_STAG1) = range(39)
 N_RP = len(RP_NAMES)
-assert N_RP == RP_DTE_R2 + 1
+assert N_RP == RP_STAG1 + 1
 
 # ---- per-contact static columns (cs[], ci[]) and mode columns
 CS_WSHIFT, CS_H, CS_STAG, CS_B, CS_NU, CS_WK, CS_XI, CS_SPARE, CS_FRAC = range(9)
@@ -111,7 +112,7 @@ GS_S0, GS_DS = 0, 1
  GW_GEO, GW_SIG, GW_F0, GW_F1, GW_F2, GW_f0, GW_f1, GW_f2, GW_f3) = range(22)
 N_GW = 22
 
-# ---- output roles (odof rows; up to 2 DOF indices each, -1 = none)
+# ---- output roles (rows of ip[IP_ODOF:]; up to 2 DOF indices each, -1 = none)
 (OD_TH_P, OD_TH_G, OD_X_P, OD_Y_P, OD_Z_P, OD_X_G, OD_Y_G, OD_Z_G) = range(8)
 N_OD = 8
 
@@ -151,17 +152,25 @@ BIG = 1e300
 #: the model arrays every kernel function takes, in this order (``Model.M`` holds them as a tuple for
 #: Python callers: ``evaluate(t, y, dy, *model.M, mi, mf, ext, *work_arrays(...))``); they are passed as
 #: explicit arguments, never as a tuple, because numba reference-counts every array it takes out of a
-#: tuple (measured: +0.5 us per evaluation)
-MODEL_ARRAYS = ("ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, stag, dofv, sij, skc, gtab, ginfo, gsig, odof").split(", ")
-WORK_ARRAYS = ("cw, aux, Aw, bw, idx, gcur, gw, qv, gs").split(", ")
+#: tuple (measured: +0.5 us per evaluation).  Keep every hot call at <= 30 array arguments: above
+#: 30 numba's reference-count pruning stops removing the incref/decref pairs around the call
+#: (measured: +0.35 us per call) -- hence the packing: the output roles live in the tail of ip
+#: (IP_ODOF), the half staggers in rp (RP_STAG0), the stiffness model's table in ktab (the
+#: potential-energy table or the Fourier coefficients), the stick solve's right-hand side in the
+#: last row of Aw, the generalised-force accumulators in the last 3 rows of gs (QV rows)
+MODEL_ARRAYS = ("ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig").split(", ")
+WORK_ARRAYS = ("cw, aux, Aw, idx, gcur, gw, gs").split(", ")
+RK_K1, RK_OUT = 0, 1  # rows of the RK4 stage array (_rk4)
+QV_TOT, QV_MESH, QV_FRIC = range(3)  # rows nc + QV_* of gs: generalised forces (total, mesh normal, friction)
 DV_MINV, DV_RATIO, DV_WDR, DV_WLD = range(4)  # rows of dofv: 1/mass, rigid-rotation ratio, drive and load weights
 
 
 @njit(cache=True)
 def work_arrays(ip, cs, gtab, ginfo):
     """Work arrays for evaluate, in the order of WORK_ARRAYS: per-contact work (cw), aggregates
-    (aux), the stick solve (Aw, bw, idx, gs), the group vectors and projections (gcur, gw) and
-    the generalised forces qv = (total, mesh normal, mesh friction)."""
+    (aux), the stick solve (Aw with its right-hand side in the last row, idx, gs), the group
+    vectors and projections (gcur, gw); the last 3 rows of gs hold the generalised forces
+    (total, mesh normal, mesh friction: rows nc + QV_*)."""
     nc = cs.shape[0]
     n = ip[IP_NDOF]
     G = ginfo.shape[0]
@@ -174,8 +183,8 @@ def work_arrays(ip, cs, gtab, ginfo):
         if gtab.shape[1] > GT_SC:
             for j in range(n):
                 gcur[g, GV_SC, j] = gtab[off, GT_SC, j]
-    return (np.zeros((nc, N_CW)), np.zeros(N_AX), np.zeros((nc, nc)), np.zeros(nc), np.zeros(nc, dtype=np.int64),
-            gcur, np.zeros((G, N_GW)), np.zeros((3, n)), np.zeros((nc, n)))
+    return (np.zeros((nc, N_CW)), np.zeros(N_AX), np.zeros((nc + 1, nc)), np.zeros(nc, dtype=np.int64),
+            gcur, np.zeros((G, N_GW)), np.zeros((nc + 3, n)))
 
 
 @njit(cache=True, inline="always")
@@ -196,13 +205,13 @@ def contact_s(theta1, rp, ip, cs, ci, c):
 
 
 @njit(cache=True, fastmath=FAST)
-def _refresh_group(g, y, ip, rp, stag, gtab, ginfo, gsig, gcur, gw):
+def _refresh_group(g, y, ip, rp, gtab, ginfo, gsig, gcur, gw):
     """Interpolate a tabulated group's vectors (and their sigma-slopes) at its coordinate sigma,
     the tooth pair's position in its slot (every cell of the group shares it)."""
     n = ip[IP_NDOF]
     nt = ginfo[g, GI_NT]
     Pslots = ip[IP_P]
-    tau = rp[RP_R_B1] * y[0] / rp[RP_P_BT] + rp[RP_TAU0] + stag[ginfo[g, GI_HALF]]
+    tau = rp[RP_R_B1] * y[0] / rp[RP_P_BT] + rp[RP_TAU0] + rp[RP_STAG0 + ginfo[g, GI_HALF]]
     u = tau + ginfo[g, GI_SLOT]
     sig = (u - math.floor(u / Pslots) * Pslots) * rp[RP_P_BT]
     gw[g, GW_SIG] = sig
@@ -232,7 +241,7 @@ def _refresh_group(g, y, ip, rp, stag, gtab, ginfo, gsig, gcur, gw):
 
 
 @njit(cache=True, fastmath=FAST)
-def group_projections(y, ip, rp, stag, gtab, ginfo, gsig, gcur, gw):
+def group_projections(y, ip, rp, gtab, ginfo, gsig, gcur, gw):
     """Project every group vector on phi and v (gw); tabulated groups are interpolated first.
 
     """
@@ -242,7 +251,7 @@ def group_projections(y, ip, rp, stag, gtab, ginfo, gsig, gcur, gw):
     par = ip[IP_MESH] == MESH_PARALLEL
     for g in range(ginfo.shape[0]):
         if ginfo[g, GI_NT] > 1:
-            _refresh_group(g, y, ip, rp, stag, gtab, ginfo, gsig, gcur, gw)
+            _refresh_group(g, y, ip, rp, gtab, ginfo, gsig, gcur, gw)
         _project(g, y, gcur, gw, n, sdot, par)
 
 
@@ -278,10 +287,11 @@ def _project(g, y, gcur, gw, n, sdot, par):
 
 
 @njit(cache=True, fastmath=FAST)
-def evaluate(t, y, dy, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, stag, dofv, sij, skc, gtab, ginfo, gsig, odof, mi, mf, ext,
-             cw, aux, Aw, bw, idx, gcur, gw, qv, gs):
+def evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext,
+             cw, aux, Aw, idx, gcur, gw, gs):
     """Right-hand side dy = f(t, y) with the discrete mode (mi, mf) frozen; fills cw, aux (in W)."""
     nc = cs.shape[0]
+    nq = nc  # rows nq + QV_* of gs: the generalised forces
     n = ip[IP_NDOF]
     ov = 1 + n
     ox = 1 + 2 * n
@@ -292,12 +302,12 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, sta
 
     # structure: -K phi - C v (springs act on the deviation coordinates; ratio is in their null space)
     for j in range(n):
-        qv[0, j] = 0.0; qv[1, j] = 0.0; qv[2, j] = 0.0
+        gs[nq + QV_TOT, j] = 0.0; gs[nq + QV_MESH, j] = 0.0; gs[nq + QV_FRIC, j] = 0.0
     Pdb = 0.0
     for e in range(sij.shape[0]):
         i = sij[e, 0]; j = sij[e, 1]
         cv = skc[e, 1]
-        qv[0, i] -= skc[e, 0] * y[1 + j] + cv * y[ov + j]
+        gs[nq + QV_TOT, i] -= skc[e, 0] * y[1 + j] + cv * y[ov + j]
         Pdb += y[ov + i] * cv * y[ov + j]
 
     # drive and load torques (sign convention: T_load opposes the gear's forward rotation); the
@@ -336,7 +346,7 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, sta
         P_out = -P_o
         dint += P_d
 
-    group_projections(y, ip, rp, stag, gtab, ginfo, gsig, gcur, gw)
+    group_projections(y, ip, rp, gtab, ginfo, gsig, gcur, gw)
 
     law = ip[IP_LAW]
     stiff = ip[IP_STIFF]
@@ -373,9 +383,9 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, sta
     # sine/fourier TE is the same for every contact of a helix: evaluate it once per half
     e_h0 = 0.0; de_h0 = 0.0; e_h1 = 0.0; de_h1 = 0.0
     if te == 1 or te == 2:
-        e_h0, de_h0 = te_value(te, tau_base + stag[0], 0, 0.0, 0, 0, tec, fpin, fgear, tegrid)
+        e_h0, de_h0 = te_value(te, tau_base + rp[RP_STAG0], 0, 0.0, 0, 0, tec, fpin, fgear, tegrid)
         if ip[IP_NHALF] > 1:
-            e_h1, de_h1 = te_value(te, tau_base + stag[1], 0, 0.0, 1, 0, tec, fpin, fgear, tegrid)
+            e_h1, de_h1 = te_value(te, tau_base + rp[RP_STAG0 + 1], 0, 0.0, 1, 0, tec, fpin, fgear, tegrid)
     for g in range(ginfo.shape[0]):
         # the group's projections as scalars for its contacts, and its force sums
         gP0 = gw[g, GW_P0]; gP1 = gw[g, GW_P1]; gP2 = gw[g, GW_P2]
@@ -424,11 +434,11 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, sta
                 k = rp[RP_K_U] * wk * ksc
                 kd = 0.0
             elif stiff == 1:
-                kk, slope = table_k(s, rp[RP_PE_S0], rp[RP_PE_DS], pet)
+                kk, slope = table_k(s, rp[RP_PE_S0], rp[RP_PE_DS], ktab)
                 k = kk * wk * ksc
                 kd = slope * rb1 * wref * wk * ksc
             else:
-                kt, dkt = fourier_k(tau, rp[RP_K_FOURIER], kco)
+                kt, dkt = fourier_k(tau, rp[RP_K_FOURIER], ktab)
                 share = ksc * wk / sum_wk
                 k = kt * share
                 kd = dkt * rb1 * wref / pbt * share
@@ -517,12 +527,12 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, sta
         F0 = gw[g, GW_F0]; F1 = gw[g, GW_F1]; F2 = gw[g, GW_F2]
         f0 = gw[g, GW_f0]; f1 = gw[g, GW_f1]; f2 = gw[g, GW_f2]; f3 = gw[g, GW_f3]
         for j in range(n):
-            qv[1, j] -= gcur[g, GV_H0, j] * F0 + gcur[g, GV_H1, j] * F1 + gcur[g, GV_H2, j] * F2
-            qv[2, j] += (gcur[g, GV_G0, j] * f0 + gcur[g, GV_G1, j] * f1 + gcur[g, GV_G2, j] * f2
+            gs[nq + QV_MESH, j] -= gcur[g, GV_H0, j] * F0 + gcur[g, GV_H1, j] * F1 + gcur[g, GV_H2, j] * F2
+            gs[nq + QV_FRIC, j] += (gcur[g, GV_G0, j] * f0 + gcur[g, GV_G1, j] * f1 + gcur[g, GV_G2, j] * f2
                       + gcur[g, GV_G3, j] * f3)
     for j in range(n):
-        qv[0, j] += dofv[DV_WDR, j] * Td - dofv[DV_WLD, j] * Tl + qv[1, j] + qv[2, j]
-        dy[ov + j] = qv[0, j] * dofv[DV_MINV, j]
+        gs[nq + QV_TOT, j] += dofv[DV_WDR, j] * Td - dofv[DV_WLD, j] * Tl + gs[nq + QV_MESH, j] + gs[nq + QV_FRIC, j]
+        dy[ov + j] = gs[nq + QV_TOT, j] * dofv[DV_MINV, j]
 
     if nst > 0:
         # stick forces of the stuck set: A f = -kappa v_s - (g_c . v' + s' U1) (SPEC 7),
@@ -539,21 +549,21 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, sta
                 gs[a_, j] = gj
                 acc += gj * dy[ov + j]
             roll = sdot * nu * gw[gg_, GW_U1] if par else 0.0
-            bw[a_] = -rp[RP_KAPPA] * cw[ca, CW_VS] - (acc + roll)
+            Aw[nc, a_] = -rp[RP_KAPPA] * cw[ca, CW_VS] - (acc + roll)
         for a_ in range(nst):
             for b_ in range(nst):
                 s_ = 0.0
                 for j in range(n):
                     s_ += gs[a_, j] * gs[b_, j] * dofv[DV_MINV, j]
                 Aw[a_, b_] = s_
-        _solve_inplace(Aw, bw, nst)
+        _solve_inplace(Aw, nst)
         for a_ in range(nst):
             ca = idx[a_]
-            f = bw[a_]
+            f = Aw[nc, a_]
             cw[ca, CW_F1] = f
             SF += f
             for j in range(n):
-                qv[2, j] += gs[a_, j] * f
+                gs[nq + QV_FRIC, j] += gs[a_, j] * f
                 dy[ov + j] += gs[a_, j] * f * dofv[DV_MINV, j]
             pw = f * cw[ca, CW_VS]
             Pf -= pw
@@ -606,27 +616,28 @@ def mesh_energy(cw):
 
 
 @njit(cache=True)
-def output_aggregates(y, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, stag, dofv, sij, skc, gtab, ginfo, gsig, odof, cw, aux, Aw, bw, idx, gcur, gw, qv, gs):
+def output_aggregates(y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, cw, aux, Aw, idx, gcur, gw, gs):
     """Quantities only the outputs need, from the last evaluation in W: friction moments on the
     pinion and gear spins, the mesh force on the gear (x, y, z) and the structure's elastic energy
     (aux[AX_M1, AX_M2, AX_FMX, AX_FMY, AX_FMZ, AX_ESTR])."""
+    nq = cs.shape[0]
     M1 = 0.0; M2 = 0.0; fmx = 0.0; fmy = 0.0; fmz = 0.0
     for q in range(2):
-        j = odof[OD_TH_P, q]
+        j = ip[IP_ODOF + 2 * OD_TH_P + q]
         if j >= 0:
-            M1 += qv[2, j]
-        j = odof[OD_TH_G, q]
+            M1 += gs[nq + QV_FRIC, j]
+        j = ip[IP_ODOF + 2 * OD_TH_G + q]
         if j >= 0:
-            M2 += qv[2, j]
-        j = odof[OD_X_G, q]
+            M2 += gs[nq + QV_FRIC, j]
+        j = ip[IP_ODOF + 2 * OD_X_G + q]
         if j >= 0:
-            fmx += qv[1, j] + qv[2, j]
-        j = odof[OD_Y_G, q]
+            fmx += gs[nq + QV_MESH, j] + gs[nq + QV_FRIC, j]
+        j = ip[IP_ODOF + 2 * OD_Y_G + q]
         if j >= 0:
-            fmy += qv[1, j] + qv[2, j]
-        j = odof[OD_Z_G, q]
+            fmy += gs[nq + QV_MESH, j] + gs[nq + QV_FRIC, j]
+        j = ip[IP_ODOF + 2 * OD_Z_G + q]
         if j >= 0:
-            fmz += qv[1, j] + qv[2, j]
+            fmz += gs[nq + QV_MESH, j] + gs[nq + QV_FRIC, j]
     Estr = 0.0
     for e in range(sij.shape[0]):
         Estr += 0.5 * y[1 + sij[e, 0]] * skc[e, 0] * y[1 + sij[e, 1]]
@@ -655,8 +666,10 @@ def output_aggregates(y, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, s
 
 
 @njit(cache=True)
-def _solve_inplace(A, b, n):
-    """Gaussian elimination with partial pivoting on the leading n x n block; solution in b."""
+def _solve_inplace(A, n):
+    """Gaussian elimination with partial pivoting on the leading n x n block of A; the right-hand
+    side b and then the solution are the last row of A."""
+    nb = A.shape[0] - 1
     for col in range(n):
         piv = col
         big = abs(A[col, col])
@@ -666,23 +679,23 @@ def _solve_inplace(A, b, n):
         if piv != col:
             for cc in range(n):
                 tmp = A[col, cc]; A[col, cc] = A[piv, cc]; A[piv, cc] = tmp
-            tmp = b[col]; b[col] = b[piv]; b[piv] = tmp
+            tmp = A[nb, col]; A[nb, col] = A[nb, piv]; A[nb, piv] = tmp
         d = A[col, col]
         for r in range(col + 1, n):
             fct = A[r, col] / d
             if fct != 0.0:
                 for cc in range(col, n):
                     A[r, cc] -= fct * A[col, cc]
-                b[r] -= fct * b[col]
+                A[nb, r] -= fct * A[nb, col]
     for r in range(n - 1, -1, -1):
-        acc = b[r]
+        acc = A[nb, r]
         for cc in range(r + 1, n):
-            acc -= A[r, cc] * b[cc]
-        b[r] = acc / A[r, r]
+            acc -= A[r, cc] * A[nb, cc]
+        A[nb, r] = acc / A[r, r]
 
 
 @njit(cache=True)
-def time_to_kinematic_event(y, alpha, hmax, ip, rp, evph, stag):
+def time_to_kinematic_event(y, alpha, hmax, ip, rp, evph):
     """Time until the next slice entry/exit (a function of theta_ref only), or BIG if beyond hmax.
 
     theta_ref(t + dt) is predicted as theta_ref + w dt + alpha dt^2 / 2; events closer than 1e-7
@@ -696,7 +709,7 @@ def time_to_kinematic_event(y, alpha, hmax, ip, rp, evph, stag):
     tol = 1e-7
     best = BIG
     for hf in range(evph.shape[0]):
-        tau = rb1 * y[0] / pbt + rp[RP_TAU0] + stag[hf]
+        tau = rb1 * y[0] / pbt + rp[RP_TAU0] + rp[RP_STAG0 + hf]
         f = tau - math.floor(tau)
         dmin = BIG
         for e in evph[hf]:
@@ -749,28 +762,33 @@ def _stick_end(c, t, mi, st, mf, kind, ratio, s):
 
 
 @njit(cache=True)
-def apply_kinematic_mode(t, y, theta_mode, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, stag, dofv, sij, skc, gtab, ginfo, gsig, odof, mi, mf, ext, cw, aux, Aw, bw, idx, gcur, gw, qv, gs, dy, st, have_eval):
-    """Set the in-mesh flags for the coming step (evaluated at theta_mode, inside the step) and
-    account for the elastic energy that entering/leaving slices bring or take (W_switch).
-    Returns True if the mode changed (W and dy then hold an evaluation in the new mode)."""
-    nc = cs.shape[0]
-    changed = False
+def kinematic_mode_changes(theta_mode, ip, rp, cs, ci, mi):
+    """Whether a contact enters or leaves the mesh at theta_mode (the cheap test before
+    apply_kinematic_mode, whose 32 arguments cost a reference-count round per call)."""
     tau_base = rp[RP_R_B1] * theta_mode / rp[RP_P_BT] + rp[RP_TAU0]
     Pslots = ip[IP_P]
     pbt = rp[RP_P_BT]
     ga = rp[RP_G_ALPHA]
-    for c in range(nc):
+    for c in range(cs.shape[0]):
         # same arithmetic as contact_s, written out (a call per contact costs more than the check)
         u = tau_base + cs[c, CS_STAG] + ci[c, CI_SLOT]
         s = (u - math.floor(u / Pslots) * Pslots) * pbt - cs[c, CS_WSHIFT]
         act = 1 if (s >= 0.0 and s <= ga) else 0
         if act != mi[c, MI_ACTIVE]:
-            changed = True
-            break
-    if not changed:
+            return True
+    return False
+
+
+@njit(cache=True)
+def apply_kinematic_mode(t, y, theta_mode, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs, dy, st, have_eval):
+    """Set the in-mesh flags for the coming step (evaluated at theta_mode, inside the step) and
+    account for the elastic energy that entering/leaving slices bring or take (W_switch).
+    Returns True if the mode changed (W and dy then hold an evaluation in the new mode)."""
+    nc = cs.shape[0]
+    if not kinematic_mode_changes(theta_mode, ip, rp, cs, ci, mi):
         return False
     if not have_eval:
-        evaluate(t, y, dy, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, stag, dofv, sij, skc, gtab, ginfo, gsig, odof, mi, mf, ext, cw, aux, Aw, bw, idx, gcur, gw, qv, gs)
+        evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
     e_before = mesh_energy(cw)
     nnew = 0
     for c in range(nc):
@@ -790,7 +808,7 @@ def apply_kinematic_mode(t, y, theta_mode, ip, rp, cs, ci, fp, kco, pet, tec, fp
         # flank and sliding direction of the entering contacts from their deflection and sliding
         # speed at the current state (the same expressions as in evaluate, for these contacts only)
         B2 = rp[RP_B2]
-        group_projections(y, ip, rp, stag, gtab, ginfo, gsig, gcur, gw)
+        group_projections(y, ip, rp, gtab, ginfo, gsig, gcur, gw)
         par = ip[IP_MESH] == MESH_PARALLEL
         for c in range(nc):
             if mi[c, MI_FLANK] == 2:
@@ -809,24 +827,27 @@ def apply_kinematic_mode(t, y, theta_mode, ip, rp, cs, ci, fp, kco, pet, tec, fp
                     mi[c, MI_FLANK] = 0 if B2 > 0.0 else 1
                 v = cs[c, CS_NU] * (gw[g, GW_U0] + a * gw[g, GW_U1] + b * (gw[g, GW_U2] + b * gw[g, GW_U3]))
                 mf[c, MF_SDIR] = 1.0 if v >= 0.0 else -1.0
-    evaluate(t, y, dy, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, stag, dofv, sij, skc, gtab, ginfo, gsig, odof, mi, mf, ext, cw, aux, Aw, bw, idx, gcur, gw, qv, gs)
+    evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
     st[ST_WSWITCH] += e_before - mesh_energy(cw)
     st[ST_NKIN] += 1.0
     return True
 
 
 @njit(cache=True)
-def _rk4(t, y, h, k1, yn, k2, k3, k4, yt, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, stag, dofv, sij, skc, gtab, ginfo, gsig, odof, mi, mf, ext, cw, aux, Aw, bw, idx, gcur, gw, qv, gs):
+def _rk4(t, y, h, rk, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs):
+    """One classical RK4 step from (t, y) with the slope rk[RK_K1] at the start; the result in
+    rk[RK_OUT] (rk: one array for the stages, so that the call stays at <= 30 arguments)."""
+    k1 = rk[RK_K1]; yn = rk[RK_OUT]; k2 = rk[2]; k3 = rk[3]; k4 = rk[4]; yt = rk[5]
     n = y.shape[0]
     for i in range(n):
         yt[i] = y[i] + 0.5 * h * k1[i]
-    evaluate(t + 0.5 * h, yt, k2, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, stag, dofv, sij, skc, gtab, ginfo, gsig, odof, mi, mf, ext, cw, aux, Aw, bw, idx, gcur, gw, qv, gs)
+    evaluate(t + 0.5 * h, yt, k2, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
     for i in range(n):
         yt[i] = y[i] + 0.5 * h * k2[i]
-    evaluate(t + 0.5 * h, yt, k3, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, stag, dofv, sij, skc, gtab, ginfo, gsig, odof, mi, mf, ext, cw, aux, Aw, bw, idx, gcur, gw, qv, gs)
+    evaluate(t + 0.5 * h, yt, k3, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
     for i in range(n):
         yt[i] = y[i] + h * k3[i]
-    evaluate(t + h, yt, k4, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, stag, dofv, sij, skc, gtab, ginfo, gsig, odof, mi, mf, ext, cw, aux, Aw, bw, idx, gcur, gw, qv, gs)
+    evaluate(t + h, yt, k4, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
     for i in range(n):
         yn[i] = y[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
@@ -888,13 +909,13 @@ def _stick_trial_ok(rp, mi, cw):
 
 
 @njit(cache=True)
-def settle_stuck(t, y, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, stag, dofv, sij, skc, gtab, ginfo, gsig, odof, mi, mf, ext, cw, aux, Aw, bw, idx, gcur, gw, qv, gs, dy, st):
+def settle_stuck(t, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs, dy, st):
     """Active-set loop of SPEC 7: release the worst offender (|f| >= mu_s |F|, or F = 0) and
     re-solve until every stuck contact is within its static limit.  A contact whose stick onset
     (at this very time) is refused keeps sliding in its new direction and is not counted."""
     nc = cs.shape[0]
     for it in range(nc + 1):
-        evaluate(t, y, dy, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, stag, dofv, sij, skc, gtab, ginfo, gsig, odof, mi, mf, ext, cw, aux, Aw, bw, idx, gcur, gw, qv, gs)
+        evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
         w = _stick_trial_ok(rp, mi, cw)
         if w < 0:
             break
@@ -910,19 +931,19 @@ def settle_stuck(t, y, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, sta
 
 
 @njit(cache=True)
-def initial_stick(t, y, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, stag, dofv, sij, skc, gtab, ginfo, gsig, odof, mi, mf, ext, cw, aux, Aw, bw, idx, gcur, gw, qv, gs, dy, st):
+def initial_stick(t, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs, dy, st):
     """At the start of a run: contacts loaded with |v_s| <= v_tol (e.g. a start from rest) are
     tested for stick at once (they have no zero crossing to detect)."""
     if ip[IP_STICK] == 0:
         return
-    evaluate(t, y, dy, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, stag, dofv, sij, skc, gtab, ginfo, gsig, odof, mi, mf, ext, cw, aux, Aw, bw, idx, gcur, gw, qv, gs)
+    evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
     for c in range(cs.shape[0]):
         if mi[c, MI_ACTIVE] != 0 and mi[c, MI_STUCK] == 0 and cw[c, CW_F] != 0.0 \
                 and abs(cw[c, CW_VS]) <= rp[RP_V_TOL]:
             mi[c, MI_STUCK] = 1
             mf[c, MF_T0] = t
             st[ST_EVENTS] += 1.0
-    settle_stuck(t, y, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, stag, dofv, sij, skc, gtab, ginfo, gsig, odof, mi, mf, ext, cw, aux, Aw, bw, idx, gcur, gw, qv, gs, dy, st)
+    settle_stuck(t, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs, dy, st)
     _log_onsets(t, rp, mi, mf, cw, st)
 
 
@@ -934,13 +955,13 @@ def _log_onsets(t, rp, mi, mf, cw, st):
 
 
 @njit(cache=True)
-def apply_state_events(t, y, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, stag, dofv, sij, skc, gtab, ginfo, gsig, odof, mi, mf, ext, cw, aux, Aw, bw, idx, gcur, gw, qv, gs, dy, st, G):
+def apply_state_events(t, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs, dy, st, G):
     """Switch every contact whose event function is negative at (t, y), then settle the stuck set
     (a small active-set loop).  Leaves an evaluation of the new mode in W and dy."""
     nc = cs.shape[0]
     B2 = rp[RP_B2]
     for rounds in range(8):
-        evaluate(t, y, dy, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, stag, dofv, sij, skc, gtab, ginfo, gsig, odof, mi, mf, ext, cw, aux, Aw, bw, idx, gcur, gw, qv, gs)
+        evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
         _all_events(cw, G)
         any_ev = False
         for c in range(nc):
@@ -971,7 +992,7 @@ def apply_state_events(t, y, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evp
                     st[ST_EVENTS] += 1.0
                 else:
                     mf[c, MF_SDIR] = -mf[c, MF_SDIR]
-        settle_stuck(t, y, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, stag, dofv, sij, skc, gtab, ginfo, gsig, odof, mi, mf, ext, cw, aux, Aw, bw, idx, gcur, gw, qv, gs, dy, st)
+        settle_stuck(t, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs, dy, st)
         if not any_ev:
             break
         st[ST_NSTATE] += 1.0
@@ -979,23 +1000,23 @@ def apply_state_events(t, y, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evp
 
 
 @njit(cache=True)
-def write_output(row, t, y, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, stag, dofv, sij, skc, gtab, ginfo, gsig, odof, cw, aux, Aw, bw, idx, gcur, gw, qv, gs, st):
+def write_output(row, t, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, cw, aux, Aw, idx, gcur, gw, gs, st):
     """One output row: OUT_NAMES, then position u_j and velocity v_j of every DOF (from the last
     evaluation at (t, y) in W)."""
-    output_aggregates(y, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, stag, dofv, sij, skc, gtab, ginfo, gsig, odof, cw, aux, Aw, bw, idx, gcur, gw, qv, gs)
+    output_aggregates(y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, cw, aux, Aw, idx, gcur, gw, gs)
     n = ip[IP_NDOF]
     ov = 1 + n
     ox = 1 + 2 * n
     th = y[0]
-    jp = odof[OD_TH_P, 0]
-    jg = odof[OD_TH_G, 0]
+    jp = ip[IP_ODOF + 2 * OD_TH_P + 0]
+    jg = ip[IP_ODOF + 2 * OD_TH_G + 0]
     row[0] = t
     row[1] = dofv[DV_RATIO, jp] * th + y[1 + jp]
     row[2] = dofv[DV_RATIO, jg] * th + y[1 + jg]
     row[3] = y[ov + jp]
     row[4] = y[ov + jg]
     for i in range(6):
-        j = odof[OD_X_P + i, 0]
+        j = ip[IP_ODOF + 2 * (OD_X_P + i) + 0]
         row[5 + i] = y[1 + j] if j >= 0 else 0.0
     # transverse DTE r_b1 theta1 - r_b2 theta2 from the deviations (the rigid parts cancel)
     row[11] = rp[RP_DTE_R1] * y[1 + jp] - rp[RP_DTE_R2] * y[1 + jg]
@@ -1049,7 +1070,7 @@ COUT_NAMES = ("F", "f_pinion", "v_s", "mu", "s", "stuck", "lambda", "pair")
 
 
 @njit(cache=True)
-def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, stag, dofv, sij, skc, gtab, ginfo, gsig, odof, mi, mf, st, ext, out, cout, t_out_next, dt_out,
+def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, st, ext, out, cout, t_out_next, dt_out,
             want_contacts):
     """Integrate from t to t_stop (inputs ext held constant).
 
@@ -1061,9 +1082,10 @@ def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear,
     nc = cs.shape[0]
     nstate = y.shape[0]
     iw = 1 + ip[IP_NDOF] + ip[IP_IREF]  # index of the reference speed in y
-    cw, aux, Aw, bw, idx, gcur, gw, qv, gs = work_arrays(ip, cs, gtab, ginfo)
-    k1 = np.zeros(nstate); k2 = np.zeros(nstate); k3 = np.zeros(nstate); k4 = np.zeros(nstate)
-    yt = np.zeros(nstate); yn = np.zeros(nstate); k1n = np.zeros(nstate); ylo = np.zeros(nstate)
+    cw, aux, Aw, idx, gcur, gw, gs = work_arrays(ip, cs, gtab, ginfo)
+    rk = np.zeros((6, nstate))  # RK4 stages (_rk4); k1 = the slope at (t, y)
+    k1 = rk[RK_K1]; k4 = np.zeros(nstate)
+    yt = np.zeros(nstate); yn = np.zeros(nstate); k1n = np.zeros(nstate)
     G0 = np.zeros((nc, 3)); G1 = np.zeros((nc, 3)); Gt = np.zeros((nc, 3))
     n_rows = 0
     n_rows_max = out.shape[0]
@@ -1073,10 +1095,10 @@ def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear,
 
     # output at the start time if due
     if dt_out > 0.0 and t_out_next <= t + tiny:
-        evaluate(t, y, k1, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, stag, dofv, sij, skc, gtab, ginfo, gsig, odof, mi, mf, ext, cw, aux, Aw, bw, idx, gcur, gw, qv, gs)
+        evaluate(t, y, k1, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
         have = True
         if n_rows < n_rows_max:
-            write_output(out[n_rows], t, y, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, stag, dofv, sij, skc, gtab, ginfo, gsig, odof, cw, aux, Aw, bw, idx, gcur, gw, qv, gs, st)
+            write_output(out[n_rows], t, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, cw, aux, Aw, idx, gcur, gw, gs, st)
             if want_contacts:
                 write_contacts(cout[n_rows], cw, mi)
             n_rows += 1
@@ -1089,14 +1111,14 @@ def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear,
         if dt_out > 0.0 and t_out_next - t < h:
             h = max(t_out_next - t, tiny)
         alpha = st[ST_ALPHA]
-        dk = time_to_kinematic_event(y, alpha, h, ip, rp, evph, stag)
+        dk = time_to_kinematic_event(y, alpha, h, ip, rp, evph)
         if dk < h:
             h = dk
         theta_mode = y[0] + 0.5 * h * y[iw] + 0.125 * alpha * h * h
-        if apply_kinematic_mode(t, y, theta_mode, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, stag, dofv, sij, skc, gtab, ginfo, gsig, odof, mi, mf, ext, cw, aux, Aw, bw, idx, gcur, gw, qv, gs, k1, st, have):
+        if kinematic_mode_changes(theta_mode, ip, rp, cs, ci, mi) and apply_kinematic_mode(t, y, theta_mode, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs, k1, st, have):
             have = True
         if not have:
-            evaluate(t, y, k1, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, stag, dofv, sij, skc, gtab, ginfo, gsig, odof, mi, mf, ext, cw, aux, Aw, bw, idx, gcur, gw, qv, gs)
+            evaluate(t, y, k1, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
             have = True
         _all_events(cw, G0)
         pending = False
@@ -1106,10 +1128,12 @@ def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear,
         if pending:
             # a mode change at the step start (slices entering/leaving change the stick forces of
             # the others) left a contact beyond its limit: switch it now, before stepping
-            apply_state_events(t, y, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, stag, dofv, sij, skc, gtab, ginfo, gsig, odof, mi, mf, ext, cw, aux, Aw, bw, idx, gcur, gw, qv, gs, k1, st, Gt)
+            apply_state_events(t, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs, k1, st, Gt)
             _all_events(cw, G0)
-        _rk4(t, y, h, k1, yn, k2, k3, k4, yt, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, stag, dofv, sij, skc, gtab, ginfo, gsig, odof, mi, mf, ext, cw, aux, Aw, bw, idx, gcur, gw, qv, gs)
-        evaluate(t + h, yn, k1n, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, stag, dofv, sij, skc, gtab, ginfo, gsig, odof, mi, mf, ext, cw, aux, Aw, bw, idx, gcur, gw, qv, gs)
+        _rk4(t, y, h, rk, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
+        for i in range(nstate):
+            yn[i] = rk[RK_OUT, i]
+        evaluate(t + h, yn, k1n, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
         _all_events(cw, G1)
         th, bc, bk = _earliest(G0, G1)
         if bc < 0:
@@ -1133,8 +1157,10 @@ def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear,
                     ht = lo + margin
                 if ht > hi - margin:
                     ht = hi - margin
-                _rk4(t, y, ht, k1, yt, k2, k3, k4, ylo, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, stag, dofv, sij, skc, gtab, ginfo, gsig, odof, mi, mf, ext, cw, aux, Aw, bw, idx, gcur, gw, qv, gs)
-                evaluate(t + ht, yt, k4, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, stag, dofv, sij, skc, gtab, ginfo, gsig, odof, mi, mf, ext, cw, aux, Aw, bw, idx, gcur, gw, qv, gs)
+                _rk4(t, y, ht, rk, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
+                for i in range(nstate):
+                    yt[i] = rk[RK_OUT, i]
+                evaluate(t + ht, yt, k4, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
                 _all_events(cw, Gt)
                 th2, c2, k2i = _earliest(G0, Gt)
                 st[ST_NRETRY] += 1.0
@@ -1161,7 +1187,7 @@ def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear,
                 y[i] = yn[i]
             t += hi
             st[ST_EV_FLANK + bk] += 1.0
-            apply_state_events(t, y, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, stag, dofv, sij, skc, gtab, ginfo, gsig, odof, mi, mf, ext, cw, aux, Aw, bw, idx, gcur, gw, qv, gs, k1, st, Gt)
+            apply_state_events(t, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs, k1, st, Gt)
         st[ST_NSTEPS] += 1.0
         st[ST_ALPHA] = k1[iw]
         for i in range(nstate):
@@ -1170,7 +1196,7 @@ def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear,
         if dt_out > 0.0 and t >= t_out_next - tiny:
             # W holds the evaluation at (t, y) in the current mode
             if n_rows < n_rows_max:
-                write_output(out[n_rows], t, y, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, stag, dofv, sij, skc, gtab, ginfo, gsig, odof, cw, aux, Aw, bw, idx, gcur, gw, qv, gs, st)
+                write_output(out[n_rows], t, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, cw, aux, Aw, idx, gcur, gw, gs, st)
                 if want_contacts:
                     write_contacts(cout[n_rows], cw, mi)
                 n_rows += 1

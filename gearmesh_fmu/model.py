@@ -94,8 +94,9 @@ class Model:
         """The model arrays in the kernel's order (kernel.MODEL_ARRAYS), as a tuple for Python
         callers: ``kernel.evaluate(t, y, dy, *model.M, mi, mf, ext, *model.W())``."""
         dofv = np.ascontiguousarray(np.stack([self.minv, self.ratio, self.wdr, self.wld]))
-        return (self.ip, self.rp, self.cs, self.ci, self.fp, self.kco, self.pet, self.tec, self.fpin, self.fgear,
-                self.evph, self.stag, dofv, self.sij, self.skc, self.gtab, self.ginfo, self.gsig, self.odof)
+        ktab = self.pet if self.ip[K.IP_STIFF] == 1 else self.kco  # the stiffness model's table
+        return (self.ip, self.rp, self.cs, self.ci, self.fp, ktab, self.tec, self.fpin, self.fgear,
+                self.evph, dofv, self.sij, self.skc, self.gtab, self.ginfo, self.gsig)
 
     def W(self) -> tuple:
         """Fresh work arrays for the kernel (kernel.WORK_ARRAYS)."""
@@ -248,7 +249,11 @@ def _pack(p, geo, st: Structure, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear,
     n = st.n
     sij = np.array([(i, j) for i, j, _, _ in st.kc], dtype=np.int64).reshape(-1, 2)
     skc = np.array([(k, c) for _, _, k, c in st.kc], dtype=float).reshape(-1, 2)
-    odof = -np.ones((K.N_OD, 2), dtype=np.int64)
+    # the kernel's packing (kernel.MODEL_ARRAYS): output roles in the tail of ip, staggers in rp
+    ip = np.concatenate([ip[:K.N_IP], -np.ones(2 * K.N_OD, dtype=np.int64)])
+    odof = ip[K.IP_ODOF:].reshape(K.N_OD, 2)  # a view: filled below
+    rp = np.array(rp, dtype=float)
+    rp[K.RP_STAG0:K.RP_STAG0 + len(stag)] = stag
     for row, role in ((K.OD_TH_P, "theta_pinion"), (K.OD_TH_G, "theta_gear"), (K.OD_X_P, "x_pinion"),
                       (K.OD_Y_P, "y_pinion"), (K.OD_Z_P, "z_pinion"), (K.OD_X_G, "x_gear"),
                       (K.OD_Y_G, "y_gear"), (K.OD_Z_G, "z_gear")):

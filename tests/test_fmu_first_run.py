@@ -1,0 +1,35 @@
+"""The build compiles the kernel into numba's cache for the FMUs' own package folder, so that a
+user's first process after `python build_fmu.py` loads the compiled kernel instead of compiling
+it (the time it takes is a benchmark: benchmarks/fmu_first_step.py)."""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import tempfile
+
+CHILD = """
+import sys, fmpy
+fmpy.simulate_fmu(sys.argv[1], stop_time=2e-3, step_size=1e-3, output_interval=1e-3)
+"""
+
+
+def _cache_log(fmu, env) -> list[str]:
+    r = subprocess.run([sys.executable, "-c", CHILD, str(fmu)], env=dict(env, NUMBA_DEBUG_CACHE="1"),
+                       capture_output=True, text=True, cwd=tempfile.gettempdir(), timeout=900)
+    assert r.returncode == 0, r.stderr[-2000:]
+    return [ln for ln in (r.stdout + r.stderr).splitlines() if "[cache]" in ln and "kernel.advance" in ln]
+
+
+def test_warm_up_at_build_time_leaves_a_cache_the_first_user_process_loads(fmu_build, tmp_path):
+    import build_fmu
+    _, paths, _ = fmu_build
+    # a cache of our own, empty: the warm-up must fill it (not an earlier test's run)
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba"), GEARMESH_FMU_PKG_CACHE=str(tmp_path / "pkg"))
+    assert not (tmp_path / "numba").exists()
+    build_fmu.warm_up(paths["GearMesh"], verbose=False, env=env)
+    assert list((tmp_path / "numba").rglob("kernel.advance-*.nbi")), "the warm-up compiled nothing"
+    for name in ("GearMesh", "GearMeshCompliant"):
+        log = _cache_log(paths[name], env)
+        assert any("data loaded" in ln for ln in log), (name, log)
+        assert not any("data saved" in ln for ln in log), (name, log)  # nothing left to compile
