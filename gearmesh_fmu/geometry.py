@@ -11,7 +11,6 @@ import math
 from dataclasses import asdict, dataclass
 from typing import Any, Mapping
 
-from scipy.optimize import brentq
 
 from .parameters import ParameterError
 
@@ -22,10 +21,29 @@ def inv(a: float) -> float:
 
 
 def inv_inverse(v: float) -> float:
-    """Angle whose involute is v (0 <= v < ~1.5)."""
+    """Angle whose involute is v (0 <= v < ~1.5): Newton on tan a - a = v (slope tan^2 a) from the
+    small-angle guess (3 v)^(1/3), kept inside a shrinking bracket (bisection when a step leaves
+    it); converged to 1e-15 rad.  (Plain Python: scipy.optimize costs 0.4 s to import, and the
+    FMUs build their geometry at start-up.)"""
     if v <= 0.0:
         return 0.0
-    return brentq(lambda a: inv(a) - v, 1e-12, math.pi / 2 - 1e-9, xtol=1e-15)
+    lo, hi = 1e-12, math.pi / 2 - 1e-9
+    a = min((3.0 * v) ** (1.0 / 3.0), 0.5 * (lo + hi))
+    for _ in range(200):
+        f = inv(a) - v
+        if f > 0.0:
+            hi = a
+        else:
+            lo = a
+        t = math.tan(a)
+        step = f / (t * t) if t != 0.0 else 0.0
+        an = a - step
+        if not lo < an < hi:
+            an = 0.5 * (lo + hi)
+        if abs(an - a) <= 1e-15 or hi - lo <= 1e-15:
+            return an
+        a = an
+    return a
 
 
 @dataclass(frozen=True)
