@@ -3,8 +3,9 @@
 ``tests/c_host/fmi2_host.c`` is compiled with the system C compiler (the build helper of
 build_fmu.py) and driven by small command scripts.  Every run gets an environment with PATH only,
 as a tool started from a desktop would have: no PYTHONHOME, no PYTHONPATH, no LD_PRELOAD.
-The full 100 + 100 fresh processes per FMU are in ``benchmarks/c_host_soak.py``; the suite runs
-a part of that count (see FRESH below).
+GearMesh -- the FMU whose Python state (numba, scipy) made pythonfmu's wrapper crash at exit --
+runs 100 + 100 fresh processes here; the other FMUs 10 + 10 (all five get 100 + 100 in
+``benchmarks/c_host_soak.py``).
 """
 from __future__ import annotations
 
@@ -26,8 +27,9 @@ if str(ROOT) not in sys.path:
 import fmpy  # noqa: E402,F401  (hard dependency)
 from fmpy import read_model_description  # noqa: E402
 
-#: fresh processes per FMU and exit path in the suite (the soak script runs 100 + 100)
-FRESH = 10
+#: fresh processes per FMU and exit path in the suite (the soak script runs 100 + 100 for each)
+FRESH = {"GearMesh": 100}
+FRESH_OTHERS = 10
 ENV = {"PATH": os.environ.get("PATH", "/usr/bin:/bin")}
 
 
@@ -99,7 +101,7 @@ def _minimal(u: Unpacked, dlclose: bool) -> str:
 # ------------------------------------------------------------------------------------------------
 def test_fresh_c_host_processes_exit_cleanly(c_host, unpacked):
     """FRESH processes per FMU with dlclose after fmi2FreeInstance and FRESH without: all exit 0."""
-    jobs = [(m, dl) for m in sorted(unpacked) for dl in (False, True) for _ in range(FRESH)]
+    jobs = [(m, dl) for m in sorted(unpacked) for dl in (False, True) for _ in range(FRESH.get(m, FRESH_OTHERS))]
 
     def one(job):
         m, dl = job
@@ -114,7 +116,7 @@ def test_fresh_c_host_processes_exit_cleanly(c_host, unpacked):
     counts = {}
     for m, dl, rc, _, _ in results:
         counts[(m, dl)] = counts.get((m, dl), 0) + (rc == 0)
-    assert all(v == FRESH for v in counts.values()), counts
+    assert all(v == FRESH.get(m, FRESH_OTHERS) for (m, _), v in counts.items()), counts
 
 
 def _gearmesh_script(u, params, steps, h=1e-3, inst=0, extra=()):
