@@ -164,7 +164,7 @@ class Simulator:
             # the sampled speed controller takes its first sample now (samples at t0 + k Ts)
             self.y[m.iy_extra(K.X_TS0)] = t0
             self.y[m.iy_extra(K.X_KS)] = 0.0
-            K.drive_sample(t0, self.y, m.ip, m.rp, self.M[12])
+            K.drive_sample(t0, self.y, m.ip, m.rp, self.M[K.MODEL_ARRAYS.index("dofv")])
         self._set_modes(1.0 if w0 >= 0 else -1.0)
         if p["start_static"]:
             self._static_equilibrium()
