@@ -169,3 +169,88 @@ def test_sweep_on_the_24dof_model(tmp_path):
     rows = [r for r in runner.read_csv(out / "sweep.csv") if r["chain"] == "none_up" and abs(r["omega"] - 0.3) < 1e-9]
     static = s["static_normal_deflection_m"] / s["B_m"]
     assert rows[0]["Delta_mean"] == pytest.approx(static, rel=0.1)
+
+
+def test_contact_deflection_of_a_tilted_24dof_pinion():
+    """deflections(): with 6-DOF bodies the lowest deflection of the contacts in mesh, not the
+    mid-face value, sets the contact state.  A pure tilt alpha of the left pinion half (thx: a
+    rotation about -x of the mesh frame, like the x DOF) moves its contact point
+    r = (r_b1, T1A + s, b) along the normal n = (0, cos b_b, h sin b_b) by
+    -alpha (r x n)_x = -alpha ((T1A + s) h sin b_b - b cos b_b) (hand value); the right half stays at 0."""
+    from gearmesh_fmu import kernel as K
+    from gearmesh_fmu.model import build_model, contact_positions
+    from gearmesh_fmu.parameters import resolve
+    m = build_model(resolve("herringbone_marine_24dof", overrides={"te_model": "none", "n_slices": 5}))
+    g = m.geo
+    th = np.linspace(0.0, 3.0 * g.p_bt / g.r_b1, 301)
+    alpha = 2e-5
+    res = {"phi_pinion": th}
+    for j, d in enumerate(m.dof_names):
+        res[f"q_{d}"] = m.ratio[j] * th + (alpha if d == "thx_pinion_L" else 0.0)
+    df = sw.deflections(res, m)
+    s, _ = contact_positions(m, th)
+    act = (s >= 0.0) & (s <= g.g_alpha)
+    left = m.ci[:, K.CI_HALF] == 0
+    cb, sb = math.cos(g.beta_b), math.sin(g.beta_b)
+    hand = m.cs[:, K.CS_H]
+    d_hand = np.where(left, -alpha * ((g.T1A + s) * hand * sb - m.cs[:, K.CS_B] * cb), 0.0)
+    lo = np.where(act, d_hand, np.inf).min(axis=1)
+    hi = np.where(act, d_hand, -np.inf).max(axis=1)
+    np.testing.assert_allclose(df["contact_min"], lo, rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(df["contact_spread"], hi - lo, rtol=1e-9, atol=1e-15)
+    assert df["contact_min"].min() < df["halves"].min() - 0.1 * alpha * g.b  # the edge lies below the mid-face value
+
+
+def test_findings_from_hand_made_results():
+    """findings(): each statement's verdict from hand-made hysteresis / state / friction numbers."""
+    iv = [{"state": "no_impact", "from": 0.3, "to": 0.88}, {"state": "single_sided_impact", "from": 0.9, "to": 2.0}]
+    stp = {"omega": 0.93, "from_omega": 0.92, "to_omega": 0.94, "size": 0.16, "direction": "up", "spans_missing": False}
+    chains = {f"{f}_{d}": {"largest_step": stp, "state_intervals": list(iv)} for f in ("none", "xu") for d in ("up", "down")}
+    no = {"hysteresis": False, "band": None, "band_text": "none", "jump_up_sweep_omega": None}
+    fe = {"low (Omega < 0.89)": {"up": {"mean_ratio": 0.90}, "down": {"mean_ratio": 0.96}},
+          "resonance (0.95-1.23)": {"up": {"mean_ratio": 0.99}, "down": {"mean_ratio": 0.99}},
+          "high (1.42-2.0)": {"up": {"mean_ratio": 0.80}, "down": {"mean_ratio": 0.85}}}
+    om = np.round(np.arange(0.3, 2.0 + 1e-9, 0.02), 10)
+    f = {x["statement"]: x["reproduced"] for x in sw.findings({"none": no, "xu": no}, chains, fe, "xu", om)}
+    assert f["primary resonance with a jump and hysteresis (without friction)"] is False
+    assert f["friction shifts the jump-up frequency higher (about 0.89 -> 0.94)"] is False
+    assert f["friction reduces the amplitude significantly in the low-frequency band"] is False  # 0.96 > 0.95
+    assert f["friction reduces the amplitude significantly in the high-frequency band"] is True
+    assert f["friction does not change the sequence of contact states"] is True
+    yes0 = {"hysteresis": True, "band": 0.06, "band_text": "0.06", "jump_up_sweep_omega": 0.89,
+            "jump_up_sweep_text": "0.89", "jump_down_sweep_text": "0.83"}
+    yes1 = dict(yes0, jump_up_sweep_omega=0.94, jump_up_sweep_text="0.94")
+    chains["xu_down"]["state_intervals"] = iv[:1] + [dict(iv[1], state="double_sided_impact")]
+    f = {x["statement"]: x["reproduced"] for x in sw.findings({"none": yes0, "xu": yes1}, chains, fe, "xu", om)}
+    assert f["primary resonance with a jump and hysteresis (with xu friction)"] is True
+    assert f["friction shifts the jump-up frequency higher (about 0.89 -> 0.94)"] is True
+    assert f["friction does not change the sequence of contact states"] is False
+    yes1["jump_up_sweep_omega"] = 0.90  # less than one grid step (0.02) higher: not a shift
+    f = {x["statement"]: x["reproduced"] for x in sw.findings({"none": yes0, "xu": yes1}, chains, fe, "xu", om)}
+    assert f["friction shifts the jump-up frequency higher (about 0.89 -> 0.94)"] is False
+
+
+def test_sweep_24dof_findings_and_states_from_the_csv(tmp_path):
+    """--dofs 24, summary.json: the friction finding of the low band and every point's contact
+    state recomputed from sweep.csv (independent of findings() / classify())."""
+    out = tmp_path / "sweep24f"
+    args = runner.default_args(out=str(out), quick=True, no_progress=True, workers=2)
+    for k, v in dict(omega_min=0.3, omega_max=0.4, omega_step=0.1, transient_periods=20, record_periods=10,
+                     samples_per_period=32, friction="constant", set=["mu_const=0.3"], dofs=24).items():
+        setattr(args, k, v)
+    s = sw.run(args)
+    rows = runner.read_csv(out / "sweep.csv")
+    ratios = []
+    for d in ("up", "down"):
+        a = {round(r["omega"], 8): r["Delta_pp"] for r in rows if r["chain"] == f"none_{d}"}
+        b = {round(r["omega"], 8): r["Delta_pp"] for r in rows if r["chain"] == f"constant_{d}"}
+        ratios.append(np.mean([b[o] / a[o] for o in a if o < 0.89]))
+    f = {x["statement"]: x for x in s["findings"]}
+    low = f["friction reduces the amplitude significantly in the low-frequency band"]
+    assert low["reproduced"] == (max(ratios) <= 0.95)
+    assert f"{ratios[0]:.4f}" in low["detail"]
+    B2 = s["backlash_2B_m"]
+    for r in rows:
+        dm = r["delta_min_m"]
+        assert r["state"] == ("no_impact" if dm >= 0 else "single_sided_impact" if dm >= -B2 else "double_sided_impact")
+        assert 0.0 <= r["contact_spread_max_m"] < 0.05 * B2  # tilts spread the deflection along the lines, slightly

@@ -158,8 +158,12 @@ def deflections(res, model) -> dict:
 
     Per half: delta_h = h_h . phi - e at the middle of the path of contact and of the face (the
     half's mesh vector on the deviations phi = q - ratio theta_ref of every DOF; with 4-DOF
-    bodies the same for every slice)."""
+    bodies the same for every slice).  With 6-DOF bodies (tilts) the deflection varies along the
+    contact lines, delta_c = (H0 + s H1 + b H2) . phi - e (s along the line of action, b the
+    face coordinate of the slice, as in the kernel): ``contact_min`` is its minimum over the
+    contacts in mesh at each sample (equal to the half minimum for 4-DOF bodies, H1 = H2 = 0)."""
     from .. import kernel as K
+    from ..model import contact_positions
     p = model.params
     g = model.geo
     tau = g.r_b1 * res["phi_pinion"] / g.p_bt + p["mesh_phase"]
@@ -172,7 +176,21 @@ def deflections(res, model) -> dict:
         h = model.gtab[gi, K.GV_H0] + s_mid * model.gtab[gi, K.GV_H1]
         halves.append(phi @ h - e)
     halves = np.array(halves)
-    return {"tau": tau, "delta": halves.mean(axis=0), "halves": halves}
+    # every contact: its group's projections, its position s along the line of action (0 at
+    # entry, g_alpha at exit) and face coordinate b; only contacts in mesh count
+    off = model.ginfo[model.ci[:, K.CI_GROUP], K.GI_OFF]
+    Hc = model.gtab[off]  # (contacts, NVEC, n): parallel pairs, one table row per group
+    P0 = phi @ Hc[:, K.GV_H0].T
+    P1 = phi @ Hc[:, K.GV_H1].T
+    P2 = phi @ Hc[:, K.GV_H2].T
+    sc, _ = contact_positions(model, res["phi_pinion"])
+    act = (sc >= 0.0) & (sc <= g.g_alpha)
+    dc = P0 + sc * P1 + model.cs[None, :, K.CS_B] * P2 - e[:, None]
+    any_act = act.any(axis=1)
+    contact_min = np.where(any_act, np.where(act, dc, np.inf).min(axis=1), halves.min(axis=0))
+    contact_max = np.where(any_act, np.where(act, dc, -np.inf).max(axis=1), halves.max(axis=0))
+    return {"tau": tau, "delta": halves.mean(axis=0), "halves": halves, "contact_min": contact_min,
+            "contact_spread": contact_max - contact_min}
 
 
 def classify(delta_min: float, backlash_2B: float) -> str:
@@ -225,12 +243,15 @@ def run_chain(point: dict, cfg: dict) -> dict:
         res = sim.run(t_end=sim.t + cfg["record_periods"] * T, dt_output=T / n_s)
         df = deflections(res, model)
         D = df["delta"] / scale
-        dmin = float(df["halves"].min())
+        # contact state from the lowest deflection of any contact in mesh (tilts spread it along
+        # the contact lines of 6-DOF bodies; 4-DOF bodies: the half's value)
+        dmin = float(min(df["halves"].min(), df["contact_min"].min()))
         row = {"omega": om, "w_pinion": w1, "f_mesh_Hz": z1 * w1 / (2 * math.pi),
                "Delta_pp": float(D.max() - D.min()), "Delta_mean": float(D.mean()),
                "Delta_min": float(D.min()), "Delta_max": float(D.max()),
                "delta_min_m": dmin, "delta_min_mean_m": float(df["delta"].min()),
                "state": classify(dmin, B2),
+               "contact_spread_max_m": float(df["contact_spread"].max()),
                "free_flight_fraction": float(np.mean(df["halves"].min(axis=0) < 0.0)),
                "zero_force_fraction": float(np.mean(res["F_mesh"] == 0.0)),
                "F_mesh_min": float(res["F_mesh"].min()), "F_mesh_max": float(res["F_mesh"].max()),
@@ -426,7 +447,7 @@ def run(args) -> dict:
             rows.append({"chain": name, "friction": c["friction"], "direction": c["direction"], "order": i,
                          **{k: (r[k][i] if k != "state" else r["state"][i]) for k in
                             ("omega", "f_mesh_Hz", "Delta_pp", "Delta_mean", "Delta_min", "Delta_max",
-                             "delta_min_m", "state", "free_flight_fraction", "zero_force_fraction",
+                             "delta_min_m", "contact_spread_max_m", "state", "free_flight_fraction", "zero_force_fraction",
                              "F_mesh_min", "F_mesh_max", "mu_mean", "w_pinion_mean")}})
         states = list(r["state"])
         ipk = int(np.nanargmax(r["Delta_pp"]))
@@ -479,6 +500,7 @@ def run(args) -> dict:
         "chains": chain_summ,
         "hysteresis": hyst,
         "friction_effect": _friction_effect(rows, fr),
+        "findings": findings(hyst, chain_summ, _friction_effect(rows, fr), fr, om),
         "portrait_points": at,
         "wall_time_s": wall,
         "points": {k: log.get(k) for k in ("computed", "cached", "failed")},
@@ -513,6 +535,47 @@ def _intervals(omega: np.ndarray, states: list[str]) -> list[dict]:
             out[-1]["to"] = float(omega[i])
         else:
             out.append({"state": s, "from": float(omega[i]), "to": float(omega[i])})
+    return out
+
+
+SIGNIFICANT = 0.95  # a friction effect counts as "significant" at a mean Delta_pp ratio <= this
+
+
+def findings(hyst: dict, chains: dict, fe: dict, fr: str, omegas) -> list[dict]:
+    """What of the source study's statements this run reproduces (summary.json ``findings``),
+    from the hysteresis result, the chains' state intervals and the friction effect per band."""
+    out = []
+    step = float(np.min(np.diff(np.unique(np.round(np.asarray(omegas, float), 10))))) if len(omegas) > 1 else 0.0
+    h0, h1 = hyst.get("none", {}), hyst.get(fr, {})
+    for who, h in (("without friction", h0), (f"with {fr} friction", h1)):
+        ok = bool(h.get("hysteresis")) and h.get("band") is not None
+        steps = [chains[f"{'none' if who.startswith('without') else fr}_{d}"]["largest_step"] for d in ("up", "down")]
+        st = "; ".join(f"steepest step {x['size']:+.3g} at Omega {_fmt(x['from_omega'])} -> {_fmt(x['to_omega'])}"
+                       for x in steps if x) or "no step above the jump threshold"
+        out.append({"statement": f"primary resonance with a jump and hysteresis ({who})", "reproduced": ok,
+                    "detail": (f"jumps at {h.get('jump_up_sweep_text')} (up sweep) / {h.get('jump_down_sweep_text')} "
+                               f"(down sweep), band {h.get('band_text')}") if ok else
+                              f"{h.get('band_text')}; {st}"})
+    ju, jd = h0.get("jump_up_sweep_omega"), h1.get("jump_up_sweep_omega")
+    ok = ju is not None and jd is not None and jd - ju >= step - 1e-12
+    out.append({"statement": "friction shifts the jump-up frequency higher (about 0.89 -> 0.94)", "reproduced": bool(ok),
+                "detail": (f"jump-up at {_fmt(ju)} without, {_fmt(jd)} with friction" if ju is not None and jd is not None
+                           else "no jump-up frequency to compare (no hysteresis loop bounded by jumps)")})
+    rat = {b: [v[d]["mean_ratio"] for d in ("up", "down")] for b, v in fe.items()}
+
+    def red(b):
+        r = [x for x in rat.get(b, []) if x is not None]
+        return (max(r) if r else None), r
+    for key, band in (("low", "low (Omega < 0.89)"), ("high", "high (1.42-2.0)")):
+        worst, r = red(band)
+        ok = worst is not None and worst <= SIGNIFICANT
+        out.append({"statement": f"friction reduces the amplitude significantly in the {key}-frequency band", "reproduced": ok,
+                    "detail": f"mean Delta_pp ratio friction / no friction {', '.join(f'{x:.4f}' for x in r) or 'n/a'} "
+                              f"(up, down sweep; criterion <= {SIGNIFICANT})"})
+    same = all(chains[f"none_{d}"]["state_intervals"] == chains[f"{fr}_{d}"]["state_intervals"] for d in ("up", "down"))
+    out.append({"statement": "friction does not change the sequence of contact states", "reproduced": bool(same),
+                "detail": "identical state intervals with and without friction in both sweeps" if same else
+                          "the state intervals differ between the chains with and without friction"})
     return out
 
 
