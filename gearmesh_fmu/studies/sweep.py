@@ -677,3 +677,34 @@ def plot(result_dir) -> list[Path]:
                 axes[i, j].legend(fontsize=7)
     paths.append(runner.save_figure(fig, out / "portraits.png"))
     return paths
+
+
+def plot_comparison(result_dirs: dict, path) -> Path:
+    """Delta_pp, Delta_min and the friction ratio of several sweeps over Omega in one figure
+    (``result_dirs``: label -> result folder, e.g. {"8 DOF": "results/sweep", "24 DOF": ...})."""
+    fig, axes = runner.figure(3, 1, figsize=(9, 10), sharex=True)
+    for (label, d), col in zip(result_dirs.items(), ("k", "tab:blue", "tab:green", "tab:orange")):
+        rows = runner.read_csv(Path(d) / "sweep.csv")
+        summ = runner.read_summary(Path(d))
+        fr = summ.get("friction_model_with_friction", FRICTION_ON)
+        for f, dr, ls in (("none", "up", "-"), ("none", "down", "--"), (fr, "up", ":")):
+            rr = sorted((r for r in rows if r["friction"] == f and r["direction"] == dr), key=lambda r: r["omega"])
+            o = np.array([r["omega"] for r in rr])
+            lbl = f"{label}, {'no friction' if f == 'none' else fr + ' friction'}, sweep {dr}"
+            axes[0].plot(o, [r["Delta_pp"] for r in rr], ls, color=col, lw=1.0, label=lbl)
+            axes[1].plot(o, [r["delta_min_m"] / summ["B_m"] for r in rr], ls, color=col, lw=1.0, label=lbl)
+        for dr, ls in (("up", "-"), ("down", "--")):
+            a = {round(r["omega"], 8): r["Delta_pp"] for r in rows if r["friction"] == "none" and r["direction"] == dr}
+            b = {round(r["omega"], 8): r["Delta_pp"] for r in rows if r["friction"] == fr and r["direction"] == dr}
+            o = sorted(set(a) & set(b))
+            axes[2].plot(o, [b[x] / a[x] for x in o], ls, color=col, lw=1.0, label=f"{label}, sweep {dr}")
+    axes[0].set_ylabel("Delta_pp = peak-to-peak delta / B")
+    axes[1].axhline(0.0, color="0.5", lw=0.8)
+    axes[1].set_ylabel("lowest contact deflection / B\n(< 0: single-sided impact)")
+    axes[2].axhline(1.0, color="0.5", lw=0.8)
+    axes[2].set_ylabel("Delta_pp(friction) / Delta_pp(none)")
+    axes[2].set_xlabel("Omega = omega_mesh / omega_n")
+    for ax in axes:
+        ax.legend(fontsize=7)
+    axes[0].set_title("marine herringbone pair: " + " vs ".join(result_dirs), fontsize=9)
+    return runner.save_figure(fig, Path(path))
