@@ -17,7 +17,8 @@ Conventions (docs/study_sweep.md):
   constant), the load is a constant torque T_drive z2/z1 (``load_tau0``).
 * delta(t) = (dte + y1 - y2) cos(beta_b) - e(tau), the normal deflection shared by all contacts of
   the fourier stiffness/TE model; half h adds h (z1 - z2) sin(beta_b).  The contact state of a
-  point follows from the minimum over both halves of the sampled deflections:
+  point follows from the minimum over both halves and over every contact in mesh of the sampled
+  deflections (6-DOF bodies: the tilts spread it along the contact lines, :func:`deflections`):
   no impact (delta_min >= 0), single-sided impact (-2B <= delta_min < 0: free flight, never the
   back flank), double-sided impact (delta_min < -2B).
 * Jumps and hysteresis (:func:`hysteresis`, per friction setting, from the up and the down
