@@ -386,6 +386,9 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, s
         e_h0, de_h0 = te_value(te, tau_base + rp[RP_STAG0], 0, 0.0, 0, 0, tec, fpin, fgear, tegrid)
         if ip[IP_NHALF] > 1:
             e_h1, de_h1 = te_value(te, tau_base + rp[RP_STAG0 + 1], 0, 0.0, 1, 0, tec, fpin, fgear, tegrid)
+    pstag = BIG  # (slot, stagger) of the last contact whose tooth-pair phase was computed
+    pslot = -1
+    tau = 0.0; umod = 0.0; pair = 0
     for g in range(ginfo.shape[0]):
         # the group's projections as scalars for its contacts, and its force sums
         gP0 = gw[g, GW_P0]; gP1 = gw[g, GW_P1]; gP2 = gw[g, GW_P2]
@@ -401,13 +404,19 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, s
                         cw[c, col] = 0.0
                 cw[c, CW_G0] = BIG; cw[c, CW_G1] = BIG; cw[c, CW_G2] = BIG
                 continue
-            # contact position (same arithmetic as contact_s)
-            tau = tau_base + cs[c, CS_STAG]
-            u = tau + ci[c, CI_SLOT]
-            mflo = math.floor(u / Pslots)
-            umod = u - mflo * Pslots
+            # contact position (same arithmetic as contact_s); the tooth pair's phase is shared by
+            # the slices of one slot and half (stored one after the other): computed once for them
+            stg = cs[c, CS_STAG]
+            slot = ci[c, CI_SLOT]
+            if stg != pstag or slot != pslot:
+                pstag = stg
+                pslot = slot
+                tau = tau_base + stg
+                u = tau + slot
+                mflo = math.floor(u / Pslots)
+                umod = u - mflo * Pslots
+                pair = int(mflo) * Pslots - slot
             s = umod * pbt - cs[c, CS_WSHIFT]
-            pair = int(mflo) * Pslots - ci[c, CI_SLOT]
             b = cs[c, CS_B]
             if par:
                 a = s
@@ -769,10 +778,20 @@ def kinematic_mode_changes(theta_mode, ip, rp, cs, ci, mi):
     Pslots = ip[IP_P]
     pbt = rp[RP_P_BT]
     ga = rp[RP_G_ALPHA]
+    pstag = BIG
+    pslot = -1
+    base = 0.0
     for c in range(cs.shape[0]):
-        # same arithmetic as contact_s, written out (a call per contact costs more than the check)
-        u = tau_base + cs[c, CS_STAG] + ci[c, CI_SLOT]
-        s = (u - math.floor(u / Pslots) * Pslots) * pbt - cs[c, CS_WSHIFT]
+        # same arithmetic as contact_s, written out (a call per contact costs more than the check);
+        # the slot's phase once for its slices
+        stg = cs[c, CS_STAG]
+        slot = ci[c, CI_SLOT]
+        if stg != pstag or slot != pslot:
+            pstag = stg
+            pslot = slot
+            u = tau_base + stg + slot
+            base = (u - math.floor(u / Pslots) * Pslots) * pbt
+        s = base - cs[c, CS_WSHIFT]
         act = 1 if (s >= 0.0 and s <= ga) else 0
         if act != mi[c, MI_ACTIVE]:
             return True
@@ -783,13 +802,26 @@ def kinematic_mode_changes(theta_mode, ip, rp, cs, ci, mi):
 def apply_kinematic_mode(t, y, theta_mode, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs, dy, st, have_eval):
     """Set the in-mesh flags for the coming step (evaluated at theta_mode, inside the step) and
     account for the elastic energy that entering/leaving slices bring or take (W_switch).
-    Returns True if the mode changed (W and dy then hold an evaluation in the new mode)."""
-    nc = cs.shape[0]
+    Returns True if the mode changed (W and dy then hold an evaluation in the new mode).
+    (advance runs the same sequence with its own calls: this one has 32 arguments.)"""
     if not kinematic_mode_changes(theta_mode, ip, rp, cs, ci, mi):
         return False
     if not have_eval:
         evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
     e_before = mesh_energy(cw)
+    switch_kinematic_mode(t, y, theta_mode, ip, rp, cs, ci, tec, fpin, fgear, gtab, ginfo, gsig, mi, mf, gcur, gw, st)
+    evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
+    st[ST_WSWITCH] += e_before - mesh_energy(cw)
+    st[ST_NKIN] += 1.0
+    return True
+
+
+@njit(cache=True)
+def switch_kinematic_mode(t, y, theta_mode, ip, rp, cs, ci, tec, fpin, fgear, gtab, ginfo, gsig, mi, mf, gcur, gw, st):
+    """The mode change of apply_kinematic_mode: contacts leaving the mesh at theta_mode end their
+    stick and drop out; entering ones get their flank and sliding direction from the deflection
+    and sliding speed at the current state (y)."""
+    nc = cs.shape[0]
     nnew = 0
     for c in range(nc):
         s, umod, pair, tau = contact_s(theta_mode, rp, ip, cs, ci, c)
@@ -827,10 +859,6 @@ def apply_kinematic_mode(t, y, theta_mode, ip, rp, cs, ci, fp, ktab, tec, fpin, 
                     mi[c, MI_FLANK] = 0 if B2 > 0.0 else 1
                 v = cs[c, CS_NU] * (gw[g, GW_U0] + a * gw[g, GW_U1] + b * (gw[g, GW_U2] + b * gw[g, GW_U3]))
                 mf[c, MF_SDIR] = 1.0 if v >= 0.0 else -1.0
-    evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
-    st[ST_WSWITCH] += e_before - mesh_energy(cw)
-    st[ST_NKIN] += 1.0
-    return True
 
 
 @njit(cache=True)
@@ -1115,7 +1143,15 @@ def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evp
         if dk < h:
             h = dk
         theta_mode = y[0] + 0.5 * h * y[iw] + 0.125 * alpha * h * h
-        if kinematic_mode_changes(theta_mode, ip, rp, cs, ci, mi) and apply_kinematic_mode(t, y, theta_mode, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs, k1, st, have):
+        if kinematic_mode_changes(theta_mode, ip, rp, cs, ci, mi):
+            # apply_kinematic_mode, written out (calls of <= 30 arguments, see MODEL_ARRAYS)
+            if not have:
+                evaluate(t, y, k1, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
+            e_before = mesh_energy(cw)
+            switch_kinematic_mode(t, y, theta_mode, ip, rp, cs, ci, tec, fpin, fgear, gtab, ginfo, gsig, mi, mf, gcur, gw, st)
+            evaluate(t, y, k1, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
+            st[ST_WSWITCH] += e_before - mesh_energy(cw)
+            st[ST_NKIN] += 1.0
             have = True
         if not have:
             evaluate(t, y, k1, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
