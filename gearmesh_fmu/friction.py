@@ -3,7 +3,9 @@ kernel and by the readable reference (``reference.py``).
 
 Sign convention (SPEC 6): the kinetic friction force on the pinion acts along x and opposes the
 sliding ``v_s = u1 - u2``: ``f1 = -sgn(v_s) mu |F_c|``, ``f2 = -f1``; the power it dissipates is
-``|f1 v_s|``.
+``|f1 v_s|``.  With ``friction_sign_width`` eps > 0 the direction is regularised:
+``f1 = -tanh(v_s / eps) mu |F_c|`` (:func:`friction_direction`), still dissipative, continuous
+through v_s = 0 (no reversal events; not combined with stick-slip).
 
 Law codes (the FMU ``friction_model`` Integer): 0 none, 1 constant, 2 xu, 3 mixed.
 
@@ -29,7 +31,8 @@ FP_B = 6  # 9 coefficients b1..b9 at fp[6:15]
 FP_ETA0, FP_PV, FP_SIGMA, FP_MU_BD, FP_LOAD_FLOOR = 15, 16, 17, 18, 19
 # constants of the Xu formula precomputed once: E'/2pi, log10(nu0), b1 + b9 exp(S) + b7 ln(nu0)
 FP_E_2PI, FP_LG_NU0, FP_XU_CONST = 20, 21, 22
-N_FP = 23
+FP_SIGN_EPS = 23  # width of the regularised friction direction tanh(v_s / eps); 0 = sgn(v_s)
+N_FP = 24
 
 # fast-math flags without nnan/ninf (non-finite checks must survive)
 FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
@@ -53,10 +56,20 @@ def friction_params(p) -> np.ndarray:
     fp[FP_SIGMA] = p["roughness"]
     fp[FP_MU_BD] = p["mu_boundary"]
     fp[FP_LOAD_FLOOR] = p["load_floor"]
+    fp[FP_SIGN_EPS] = p.get("friction_sign_width", 0.0)
     fp[FP_E_2PI] = fp[FP_E_RED] / (2.0 * math.pi)
     fp[FP_LG_NU0] = math.log10(fp[FP_NU0_CP])
     fp[FP_XU_CONST] = fp[FP_B] + fp[FP_B + 8] * math.exp(fp[FP_S_UM]) + fp[FP_B + 6] * math.log(fp[FP_NU0_CP])
     return fp
+
+
+@njit(cache=True, inline="always")
+def friction_direction(vs, eps):
+    """Direction of sliding used by the friction force: sgn(vs) (sgn(0) = 0), or tanh(vs / eps)
+    for a regularisation width eps > 0."""
+    if eps > 0.0:
+        return math.tanh(vs / eps)
+    return 1.0 if vs > 0.0 else (-1.0 if vs < 0.0 else 0.0)
 
 
 def law_code(name: str) -> int:

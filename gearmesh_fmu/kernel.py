@@ -48,8 +48,8 @@ import numpy as np
 from ._jit import njit
 from .drives import DRIVE_FLANGE, EXT_FLANGE_IN, EXT_FLANGE_OUT, flange_shaft, load_torque, pi_drive, ramp
 from .excitation import te_value
-from .friction import (FAST, FP_B, FP_E_2PI, FP_LG_NU0, FP_MU_CAP, FP_VE_FLOOR, FP_XU_CONST, contact_mu,
-                       contact_mu_point, xu_mu_scalar)
+from .friction import (FAST, FP_B, FP_E_2PI, FP_LG_NU0, FP_MU_CAP, FP_SIGN_EPS, FP_VE_FLOOR, FP_XU_CONST,
+                       contact_mu, contact_mu_point, friction_direction, xu_mu_scalar)
 from .stiffness import fourier_k, table_k
 
 # ---- state layout: y = [theta_ref, phi (n), v (n), extras]
@@ -355,6 +355,7 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, sta
     xv0 = fp[FP_VE_FLOOR]; xe = fp[FP_E_2PI]; xl = fp[FP_LG_NU0]; xc = fp[FP_XU_CONST]
     xb2 = fp[FP_B + 1]; xb3 = fp[FP_B + 2]; xb4 = fp[FP_B + 3]; xb5 = fp[FP_B + 4]; xb6 = fp[FP_B + 5]
     xb8 = fp[FP_B + 7]; xcap = fp[FP_MU_CAP]
+    seps = fp[FP_SIGN_EPS]
     # sine/fourier TE is the same for every contact of a helix: evaluate it once per half
     e_h0 = 0.0; de_h0 = 0.0; e_h1 = 0.0; de_h1 = 0.0
     if te == 1 or te == 2:
@@ -469,7 +470,7 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, sta
                 if freeze != 0:
                     d = mf[c, MF_SDIR]
                 else:
-                    d = 1.0 if vs > 0.0 else (-1.0 if vs < 0.0 else 0.0)
+                    d = friction_direction(vs, seps)  # sgn(vs), or tanh(vs/eps) (friction_sign_width)
                 f1 = -d * mu * aF
                 pw = f1 * vs
                 Pf -= pw

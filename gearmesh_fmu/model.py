@@ -9,7 +9,8 @@ Derived quantities (documented choices, docs/physics.md):
 * masses/inertias not given (0) come from a steel disc at the reference radius with a bore of
   ``bore_ratio`` r and the total face width (herringbone: 2 b + gap);
 * bearing damping c = 2 zeta_b sqrt(k m) per DOF, shaft damping c = 2 zeta_s sqrt(k m_red);
-* mesh damping c = 2 xi sqrt(k_mean m_n), m_n = m_e / cos^2(beta_b),
+* mesh damping c = 2 xi sqrt(k_mean m_n) (``damping_convention = 'xi'``: c = xi sqrt(k_mean m_n)),
+  m_n = m_e / cos^2(beta_b),
   m_e = 1/(r_b1^2/J1 + r_b2^2/J2) (J1, J2 the spin inertias of all pinion / gear bodies), shared
   among contacts in proportion to stiffness.
 """
@@ -127,6 +128,9 @@ class Model:
 
 
 def build_model(p: dict[str, Any]) -> Model:
+    if p.get("friction_sign_width", 0.0) > 0.0 and p["stick_slip"] and p["friction_model"] != "none":
+        raise ParameterError(f"parameter 'friction_sign_width' = {p['friction_sign_width']!r} is invalid with "
+                             f"stick_slip = true: expected 0 (a regularised friction direction never sticks)")
     if p["gear_type"] == "hypoid":
         from .hypoid import build_hypoid_model
         return build_hypoid_model(p)
@@ -211,7 +215,8 @@ def build_model(p: dict[str, Any]) -> Model:
     # frozen sliding direction with located reversals where mu jumps at v_s = 0 (constant, mixed);
     # xu is continuous through v_s = 0 (mu ~ |SR|^b3), so its reversals are only located when a
     # stick onset is plausible (kernel.evaluate, event functions)
-    ip[K.IP_FREEZE] = 1 if p["friction_model"] in ("constant", "mixed") else 0
+    # (a regularised direction, friction_sign_width > 0, is continuous through v_s = 0 for every law)
+    ip[K.IP_FREEZE] = 1 if (p["friction_model"] in ("constant", "mixed") and p["friction_sign_width"] == 0.0) else 0
     ip[K.IP_TEGRID] = int(p["te_grid"])
     ip[K.IP_NDOF] = n
     ip[K.IP_IREF] = st.iref
@@ -277,7 +282,9 @@ def _mesh_damping(model: Model) -> None:
     cb = model.r("cb")
     m_e = 1.0 / (model.r("dte_r1") ** 2 / model.J_pinion + model.r("dte_r2") ** 2 / model.J_gear)
     m_n = m_e / cb ** 2
-    c_mesh = 2 * model.params["damping_ratio"] * math.sqrt(model.k_mean * m_n)
+    # damping_convention 'xi' reads damping_ratio as c/(m_n omega_n) = 2 zeta (half the damping)
+    factor = 1.0 if model.params.get("damping_convention", "two_xi") == "xi" else 2.0
+    c_mesh = factor * model.params["damping_ratio"] * math.sqrt(model.k_mean * m_n)
     model.rp[K.RP_NAMES.index("c_per_k")] = c_mesh / model.k_mean
     model.m_e, model.c_mesh = m_e, c_mesh
     del geo

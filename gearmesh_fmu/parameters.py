@@ -221,6 +221,9 @@ PARAMETERS_LIST: list[Parameter] = [
     _r("k_eps3", 0.0, "1", "fourier model: relative amplitude of harmonic 3", -0.99, 0.99),
     _r("k_phi3", 0.0, "rad", "fourier model: phase of harmonic 3", -10.0, 10.0),
     _r("damping_ratio", 0.07, "1", "Mesh damping ratio of the torsional mesh mode", 0.0, 10.0),
+    _c("damping_convention", "two_xi", ("two_xi", "xi"),
+       "How damping_ratio xi sets the mesh damping: two_xi c = 2 xi sqrt(k m) (xi is the damping ratio); "
+       "xi c = xi sqrt(k m) (xi read as c/(m omega_n), half the damping)"),
     _r("backlash", 0.0, "m", "Total backlash 2B along the normal deflection (0 = no dead zone)", 0.0, 0.01),
     # --- friction (SPEC 6) ---
     _r("mu_const", 0.02, "1", "constant law: friction coefficient", 0.0, 1.0),
@@ -232,6 +235,9 @@ PARAMETERS_LIST: list[Parameter] = [
     _r("roughness", 0.3e-6, "m", "Composite RMS surface roughness", 0.0, 1e-4, lo_open=True),
     _r("pv_coeff", 2.2e-8, "1/Pa", "mixed/ehl laws: pressure-viscosity coefficient alpha", 0.0, 1e-6),
     _r("load_floor", 1.0, "N/m", "mixed/xu: floor on the line load w in Ph and W'", 0.0, 1e6, lo_open=True),
+    _r("friction_sign_width", 0.0, "m/s",
+       "Regularised friction direction tanh(v_s / width) instead of sgn(v_s); 0 = the ideal sign (needs "
+       "stick_slip false)", 0.0, 100.0),
     # --- numerical line-contact EHL (docs/ehl.md); also uses viscosity, pv_coeff, roughness,
     #     mu_boundary, ve_floor and the elastic constants above
     _r("ehl_roelands_z", 0.0, "1",
@@ -431,6 +437,8 @@ PRECEDENCE: list[tuple[tuple[str, ...], Any, str]] = [
     (("mu_cap", "ve_floor", "load_floor", "viscosity", "roughness") + _XU,
      lambda v: v["friction_model"] not in ("xu", "mixed"),
      "friction_model = {friction_model!r} (used by 'xu' and 'mixed')"),
+    (("friction_sign_width",), lambda v: v["friction_model"] == "none",
+     "friction_model = 'none'"),
     (("mu_static", "stick_stabilization"), lambda v: not v["stick_slip"] or v["friction_model"] == "none",
      "stick-slip is off (stick_slip = {stick_slip}, friction_model = {friction_model!r})"),
     (("te_amplitude",), lambda v: v["te_model"] == "none", "te_model = 'none'"),

@@ -197,7 +197,8 @@ class ReferenceOracle:
         # friction (SPEC 6)
         self.law = int(model.ip[3])
         self.fp = model.fp
-        self.direction_held = self.law in (LAW_CONSTANT, LAW_MIXED)
+        self.sign_width = float(p["friction_sign_width"])  # tanh(v_s / width) instead of sgn (> 0)
+        self.direction_held = self.law in (LAW_CONSTANT, LAW_MIXED) and self.sign_width == 0.0
         # excitation (SPEC 8)
         self.te_model = int(model.ip[5])
         self.te_coeffs, self.f_pinion, self.f_gear = model.tec, model.fpin, model.fgear
@@ -379,12 +380,18 @@ class ReferenceOracle:
 
     # ---------------------------------------------------------------- SPEC 6: friction
     def friction(self, F, R, v_s, v_e, sdir):
-        """mu_c from the selected law at line load |F_c|/dl; f1_c = -dir mu |F_c| on the pinion."""
+        """mu_c from the selected law at line load |F_c|/dl; f1_c = -dir mu |F_c| on the pinion, dir the
+        held sliding direction (constant, mixed), sgn(v_s) (xu), or tanh(v_s / friction_sign_width)."""
         n = F.size
         mu, lam = np.zeros(n), np.zeros(n)
         absF = np.abs(F)
         _map_contact_mu(self.law, absF / self.dl, R, v_s, v_e, self.fp, mu, lam)
-        direction = sdir if self.direction_held else np.sign(v_s)
+        if self.direction_held:
+            direction = sdir
+        elif self.sign_width > 0.0:
+            direction = np.tanh(v_s / self.sign_width)
+        else:
+            direction = np.sign(v_s)
         return mu, lam, -direction * mu * absF
 
     # ---------------------------------------------------------------- SPEC 9: drive and load

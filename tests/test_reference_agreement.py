@@ -61,6 +61,9 @@ RHS_CONFIGS = [
     ("herringbone_marine", dict(body_dofs=6, torque_split=0.7)),
     ("helical_hshl", dict(J_input=0.05, k_input_shaft=2e5, J_output=0.4, k_output_shaft=5e5,
                           friction_model="constant", mu_const=0.05)),
+    # regularised friction direction tanh(v_s / eps) (friction_sign_width)
+    ("helical_stickslip", dict(friction_model="constant", mu_const=0.1, friction_sign_width=0.3)),
+    ("herringbone_marine", dict(friction_sign_width=0.05)),
 ]
 
 
@@ -155,6 +158,8 @@ RUNS = [
     ("te_profile_random", "helical_stickslip", dict(te_model="profile_random", te_amplitude=3e-6), 3e-3,
      1e-3, 3e-3),
     ("stiffness_potential_energy", "helical_hshl", dict(), 1e-3, 5e-5, 2e-4),
+    ("friction_sign_regularised", "helical_stickslip", dict(friction_model="constant", mu_const=0.1,
+                                                            friction_sign_width=0.2), 3e-3, 5e-5, 2e-4),
     ("stiffness_fourier_herringbone", "herringbone_marine", dict(), 3e-3, 5e-5, 2e-4),
     # at 40 steps per period: the speed-PI drive starts saturated here (set-point 0, speed 100 rad/s)
     # and the kink of its torque limit is not located, so this case converges at first order
