@@ -364,7 +364,12 @@ def test_named_cases_default_to_a_loaded_run_with_a_speed_limit(case):
     p = resolve(case)
     g = build_geometry(p)
     assert p["w_pinion_max"] > 0
-    if p["drive_mode"] == "torque":
+    if p["drive_mode"] == "torque" and p["load_c2"] > 0:
+        # a constant-torque run-up against a quadratic load: its terminal speed (drive torque on the
+        # gear = c2 w2^2) within the limit
+        w2 = ((p["T_drive"] * g.r_b2 / g.r_b1 - p["load_tau0"]) / p["load_c2"]) ** 0.5
+        assert 0 < p["w_pinion_start"] < w2 * g.r_b2 / g.r_b1 <= p["w_pinion_max"]
+    elif p["drive_mode"] == "torque":
         # a balanced load (independent: the torque ratio of the base radii) at a speed within the limit
         assert p["load_tau0"] == pytest.approx(p["T_drive"] * g.r_b2 / g.r_b1, rel=1e-8)
         assert 0 < p["w_pinion_start"] < p["w_pinion_max"]
