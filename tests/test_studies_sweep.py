@@ -15,7 +15,7 @@ def quick(tmp_path_factory):
     out = tmp_path_factory.mktemp("sweep")
     args = runner.default_args(out=str(out), quick=True, no_progress=True, workers=2)
     for k, v in dict(omega_min=None, omega_max=None, omega_step=None, transient_periods=None,
-                     record_periods=None, samples_per_period=64, friction="xu", set=[]).items():
+                     record_periods=None, samples_per_period=64, friction="xu", set=[], mirror=True).items():
         setattr(args, k, v)
     return out, sw.run(args)
 
@@ -80,6 +80,46 @@ def test_hysteresis_band_recomputed_from_the_saved_curves(quick):
             assert h["jump_down_sweep_omega"] == pytest.approx(down)
         if up is not None and down is not None:
             assert h["band"] == pytest.approx(up - down, abs=1e-12)
+
+
+def test_findings_recomputed_from_the_saved_curves(quick):
+    """The findings list (our damping reading and the source study's, c = xi sqrt(k m)) from the
+    saved chains: bands by the independent loop above, friction ratios by hand."""
+    out, s = quick
+    fr = s["friction_model_with_friction"]
+    F = s["findings"]
+    assert all(set(f) == {"seed", "finding", "model", "value", "reproduced", "why"} for f in F)
+    jumps = [f for f in F if f["finding"].startswith("primary resonance")]
+    assert [f["model"]["damping_convention"] for f in jumps] == ["two_xi", "xi"]
+    for f, prefix in zip(jumps, ("", "mirror_")):
+        ref = _hysteresis(_chain(out, prefix + "none_up"), _chain(out, prefix + "none_down"), s["jump_fraction"],
+                          s["differ_fraction"])
+        if ref is None:
+            assert f["value"]["band"] is None and f["reproduced"] is False
+        else:
+            up, down = ref
+            assert f["value"]["jump_up"] == pytest.approx(up) and f["value"]["band"] == pytest.approx(up - down)
+            assert f["reproduced"] == (abs(up - 0.89) <= 0.03)
+    # the source study's reading reproduces the jump and the band (measured 0.8825 / 0.05)
+    assert jumps[1]["reproduced"] is True and 0.03 <= jumps[1]["value"]["band"] <= 0.065
+    # amplitude reduction by friction in the low band: mean ratio over the up sweep, by hand
+    low = [f for f in F if "low" in f["finding"]][0]
+    a = {r["omega"]: r["Delta_pp"] for r in _chain(out, "none_up")}
+    b = {r["omega"]: r["Delta_pp"] for r in _chain(out, f"{fr}_up")}
+    ratio = np.mean([b[o] / a[o] for o in a if o < 0.89])
+    assert low["value"]["mean_ratio_friction_over_none"] == pytest.approx(ratio, rel=1e-9)
+    assert low["reproduced"] == (ratio < 0.95)
+    assert (out / "mirror_flank.png").exists()
+
+
+def test_default_grid_resolves_the_flank():
+    args = runner.default_args(quick=False)
+    cfg = sw.config(args)
+    g = np.array(cfg["omegas"])
+    fl = g[(g >= 0.8 - 1e-9) & (g <= 0.96 + 1e-9)]
+    assert np.max(np.diff(fl)) <= 0.005 + 1e-12 and fl[0] == pytest.approx(0.8) and fl[-1] == pytest.approx(0.96)
+    assert np.max(np.diff(g)) == pytest.approx(0.02) and g[0] == pytest.approx(0.3) and g[-1] == pytest.approx(2.0)
+    assert cfg["mirror_omegas"][0] == pytest.approx(0.8) and len(cfg["mirror_omegas"]) == 33
 
 
 def test_sweeps_are_sequential_up_and_down(quick):

@@ -31,6 +31,7 @@ Conventions (docs/study_sweep.md):
 """
 from __future__ import annotations
 
+import argparse
 import math
 import time
 from pathlib import Path
@@ -53,6 +54,14 @@ DIFFER_FRACTION = 0.05  # the two sweeps differ (multivalued response) by more t
 # for every contact of a half, so the slice count only resolves the friction (sliding speed and
 # moment arm along the contact lines): 5 slices per half keep the sweep fast (--set n_slices=N)
 N_SLICES = 5
+# the steep flank / jump region: the full grid adds points at FLANK_STEP there (the jump of the
+# source study is at 0.89; with its damping reading, damping_convention 'xi', the band is
+# 0.8325-0.8825 -- a 0.02 grid cannot resolve it)
+FLANK = (0.80, 0.96)
+FLANK_STEP = 0.005
+# the seed-mirroring chains (--mirror): the source study's damping reading, over the flank region
+MIRROR = {"damping_convention": "xi"}
+MIRROR_QUICK_FLANK = (0.825, 0.895)
 
 
 def add_arguments(parser) -> None:
@@ -60,6 +69,12 @@ def add_arguments(parser) -> None:
     parser.add_argument("--omega-min", type=float, default=None, help="lowest Omega (0.3)")
     parser.add_argument("--omega-max", type=float, default=None, help="highest Omega (2.0; --quick 1.6)")
     parser.add_argument("--omega-step", type=float, default=None, help="grid step (0.02; --quick 0.05)")
+    parser.add_argument("--flank-step", type=float, default=None,
+                        help="extra grid step over Omega 0.80-0.96, the jump region (0.005; --quick and 0: none)")
+    parser.add_argument("--mirror", action=argparse.BooleanOptionalAction, default=None,
+                        help="also sweep the flank region with the source study's damping reading "
+                             "(damping_convention xi), up and down, with and without friction (default: on; "
+                             "--quick: off)")
     parser.add_argument("--transient-periods", type=int, default=None, help="mesh periods integrated before recording (100; --quick 40)")
     parser.add_argument("--record-periods", type=int, default=None, help="mesh periods recorded (50; --quick 20)")
     parser.add_argument("--samples-per-period", type=int, default=64, help="output samples per mesh period (64)")
@@ -90,23 +105,34 @@ def config(args) -> dict:
     lo = pick(getattr(args, "omega_min", None), 0.3, 0.3)
     hi = pick(getattr(args, "omega_max", None), 2.0, 1.6)
     step = pick(getattr(args, "omega_step", None), 0.02, 0.05)
+    fstep = pick(getattr(args, "flank_step", None), FLANK_STEP, 0.0)
+    mirror = pick(getattr(args, "mirror", None), True, False)
     ov = dict(_overrides(getattr(args, "set", []) or []))
     case = CASES[int(getattr(args, "dofs", 8) or 8)]
-    return {"case": case, "overrides": ov, "omegas": omega_grid(lo, hi, step).tolist(),
+    g = omega_grid(lo, hi, step)
+    if fstep > 0:
+        a, b = max(lo, FLANK[0]), min(hi, FLANK[1])
+        if b > a:
+            g = np.unique(np.round(np.concatenate([g, omega_grid(a, b, fstep, extra=())]), 10))
+    ma, mb = MIRROR_QUICK_FLANK if q else FLANK
+    mgrid = omega_grid(ma, mb, FLANK_STEP, extra=()).tolist() if mirror else []
+    return {"case": case, "overrides": ov, "omegas": g.tolist(), "mirror_omegas": mgrid,
             "transient_periods": int(pick(getattr(args, "transient_periods", None), 100, 40)),
             "record_periods": int(pick(getattr(args, "record_periods", None), 50, 20)),
             "samples_per_period": int(getattr(args, "samples_per_period", 64) or 64),
             "friction": getattr(args, "friction", FRICTION_ON) or FRICTION_ON}
 
 
-def chain_params(cfg: dict, friction: str, omega0: float) -> dict:
-    """Resolved parameters of a chain: the case, the study's drive/load set-up, the user's overrides."""
+def chain_params(cfg: dict, friction: str, omega0: float, extra: dict | None = None) -> dict:
+    """Resolved parameters of a chain: the case, the study's drive/load set-up, the user's overrides
+    (and ``extra``: the seed-mirroring option of a mirror chain)."""
     from ..parameters import resolve
     base = resolve(cfg["case"], overrides=cfg["overrides"])
     ov = {"drive_mode": "speed_pi", "t_ramp_start": 0.0, "t_ramp_end": 0.0,
           "load_tau0": base["T_drive"] * base["z_gear"] / base["z_pinion"], "load_c1": 0.0, "load_c2": 0.0,
           "load_ramp_time": 0.0, "n_slices": N_SLICES}
     ov.update(cfg["overrides"])
+    ov.update(extra or {})
     ov["friction_model"] = friction
     p = resolve(cfg["case"], overrides=ov)
     return p
@@ -198,7 +224,7 @@ def run_chain(point: dict, cfg: dict) -> dict:
     """One sequential sweep (module-level: runs in a worker)."""
     from ..simulation import Simulator
     omegas = list(point["omegas"])
-    p = chain_params(cfg, point["friction"], omegas[0])
+    p = chain_params(cfg, point["friction"], omegas[0], point.get("extra"))
     sim = Simulator(p)
     model = sim.model
     wn = omega_n(model)
@@ -408,11 +434,16 @@ def run(args) -> dict:
     for fr in ("none", cfg["friction"]):
         chains.append({"friction": fr, "direction": "up", "omegas": om})
         chains.append({"friction": fr, "direction": "down", "omegas": om[::-1]})
+    mom = cfg.get("mirror_omegas") or []
+    if mom:
+        for fr in ("none", cfg["friction"]):
+            for d, oo in (("up", mom), ("down", mom[::-1])):
+                chains.append({"friction": fr, "direction": d, "omegas": oo, "extra": dict(MIRROR), "mirror": True})
     tag = hashlib.sha1(repr((cfg["case"], sorted(cfg["overrides"].items()), om, cfg["transient_periods"], cfg["record_periods"],
-                             cfg["samples_per_period"])).encode()).hexdigest()[:10]
+                             cfg["samples_per_period"], mom)).encode()).hexdigest()[:10]
     log: dict = {}
     t0 = time.perf_counter()
-    results = runner.map_points(run_chain, chains, args, key=lambda c: f"{c['friction']}_{c['direction']}_{tag}",
+    results = runner.map_points(run_chain, chains, args, key=lambda c: f"{_chain_name(c)}_{tag}",
                                 fn_args=(cfg,), out=out, desc=NAME, log=log)
     wall = time.perf_counter() - t0
     p = chain_params(cfg, "none", om[0])
@@ -420,10 +451,11 @@ def run(args) -> dict:
     chain_summ = {}
     arrays = {}
     for c, r in zip(chains, results):
-        name = f"{c['friction']}_{c['direction']}"
+        name = _chain_name(c)
         n = len(r["omega"])
         for i in range(n):
-            rows.append({"chain": name, "friction": c["friction"], "direction": c["direction"], "order": i,
+            rows.append({"chain": name, "model": "seed003" if c.get("mirror") else "ours",
+                         "friction": c["friction"], "direction": c["direction"], "order": i,
                          **{k: (r[k][i] if k != "state" else r["state"][i]) for k in
                             ("omega", "f_mesh_Hz", "Delta_pp", "Delta_mean", "Delta_min", "Delta_max",
                              "delta_min_m", "state", "free_flight_fraction", "zero_force_fraction",
@@ -442,19 +474,24 @@ def run(args) -> dict:
                 arrays[f"{name}__{k}"] = np.asarray(v)
     runner.write_csv(out / "sweep.csv", rows)
     np.savez_compressed(out / "portraits.npz", **arrays)
-    hyst = {}
+    hyst, hyst_mirror = {}, {}
     for fr in ("none", cfg["friction"]):
-        ru = results[[i for i, c in enumerate(chains) if c["friction"] == fr and c["direction"] == "up"][0]]
-        rd = results[[i for i, c in enumerate(chains) if c["friction"] == fr and c["direction"] == "down"][0]]
-        hyst[fr] = hysteresis(ru["omega"], ru["Delta_pp"], rd["omega"], rd["Delta_pp"])
+        for mir, dest in ((False, hyst), (True, hyst_mirror)):
+            sel = [i for i, c in enumerate(chains) if c["friction"] == fr and bool(c.get("mirror")) == mir]
+            if not sel:
+                continue
+            ru = results[[i for i in sel if chains[i]["direction"] == "up"][0]]
+            rd = results[[i for i in sel if chains[i]["direction"] == "down"][0]]
+            dest[fr] = hysteresis(ru["omega"], ru["Delta_pp"], rd["omega"], rd["Delta_pp"])
         for d, key in (("up", "jump_up_sweep"), ("down", "jump_down_sweep")):
             if hyst[fr][f"{key}_omega"] is not None:
                 chain_summ[f"{fr}_{d}"]["jump"] = {"omega": hyst[fr][f"{key}_omega"], "text": hyst[fr][f"{key}_text"]}
     r0 = results[0]
+    chains_main = [(c, r) for c, r in zip(chains, results) if not c.get("mirror")]
     at = {}
     for target in PORTRAIT_OMEGAS:
         at[f"{target:.4f}"] = {}
-        for c, r in zip(chains, results):
+        for c, r in chains_main:
             i = int(np.argmin(np.abs(np.asarray(r["omega"]) - target)))
             if abs(r["omega"][i] - target) < 1e-9:
                 name = f"{c['friction']}_{c['direction']}"
@@ -478,7 +515,9 @@ def run(args) -> dict:
         "differ_fraction": DIFFER_FRACTION,
         "chains": chain_summ,
         "hysteresis": hyst,
+        "mirror": {"option": dict(MIRROR), "omegas": mom, "hysteresis": hyst_mirror} if mom else None,
         "friction_effect": _friction_effect(rows, fr),
+        "findings": findings(p, hyst, hyst_mirror, _friction_effect(rows, fr), fr),
         "portrait_points": at,
         "wall_time_s": wall,
         "points": {k: log.get(k) for k in ("computed", "cached", "failed")},
@@ -488,6 +527,69 @@ def run(args) -> dict:
     summary["plots"] = [pth.name for pth in plot(out)]
     runner.write_summary(out, summary)
     return summary
+
+
+def _chain_name(c: dict) -> str:
+    return ("mirror_" if c.get("mirror") else "") + f"{c['friction']}_{c['direction']}"
+
+
+SEED_JUMP_UP = 0.89  # the source study's jump frequency without friction (0.94 with friction)
+SEED_JUMP_SHIFT = 0.05  # its shift of the jump by friction, 0.89 -> 0.94
+
+
+def findings(p: dict, hyst: dict, hyst_mirror: dict, effect: dict, fr: str) -> list[dict]:
+    """The source study's findings, each for our model and (where this study runs it) for the
+    seed-mirroring option: {"seed", "finding", "model", "value", "reproduced", "why"}."""
+    ours = {"damping_convention": p["damping_convention"], "damping_ratio": p["damping_ratio"]}
+    mirror = dict(ours, **MIRROR)
+    out = []
+    for label, h, model in (("ours", hyst, ours), ("seed003", hyst_mirror, mirror)):
+        hn = h.get("none")
+        if hn is None:
+            continue
+        band = hn["band"]
+        rep = band is not None and hn["jump_up_sweep_omega"] is not None \
+            and abs(hn["jump_up_sweep_omega"] - SEED_JUMP_UP) <= 0.03
+        out.append({
+            "seed": "003", "finding": "primary resonance with a jump and hysteresis; up-jump near Omega = 0.89 "
+                                      "(no friction)",
+            "model": dict(model, friction_model="none"),
+            "value": {"band": band, "band_text": hn["band_text"], "jump_up": hn["jump_up_sweep_omega"],
+                      "jump_down": hn["jump_down_sweep_omega"]},
+            "reproduced": bool(rep),
+            "why": ("with c = 2 xi sqrt(k m) at xi = 0.145 the softening flank is steep but single-valued: "
+                    "the damping suppresses the fold" if label == "ours" and not rep else
+                    "with xi read as c/(m omega_n) (half the damping) the flank folds over: a hysteresis band "
+                    "opens with its up-jump at the source study's place" if rep else
+                    "no band bounded by jumps on this grid")})
+        hf = h.get(fr)
+        if hf is not None:
+            shift = (hf["jump_up_sweep_omega"] - hn["jump_up_sweep_omega"]
+                     if hf["jump_up_sweep_omega"] is not None and hn["jump_up_sweep_omega"] is not None else None)
+            rep = shift is not None and shift >= 0.5 * SEED_JUMP_SHIFT
+            out.append({
+                "seed": "003", "finding": "friction moves the up-jump higher, 0.89 -> 0.94",
+                "model": dict(model, friction_model=fr),
+                "value": {"jump_shift": shift, "jump_up_friction": hf["jump_up_sweep_omega"],
+                          "jump_up_none": hn["jump_up_sweep_omega"]},
+                "reproduced": bool(rep),
+                "why": ("no jump to shift" if shift is None else
+                        "the friction damping (from d mu / d v_s only) is about 0.1 % of the mesh damping, so the "
+                        "jump stays within one grid step" if not rep else "the jump moves by at least half the "
+                        "source study's shift")})
+    for band, (lo, hi) in (("low (Omega < 0.89)", (0.0, 0.89)), ("high (1.42-2.0)", (1.42, 2.0))):
+        e = effect.get(band, {}).get("up", {})
+        r = e.get("mean_ratio")
+        out.append({
+            "seed": "003", "finding": f"friction lowers the amplitude 'significantly' in the {band} band",
+            "model": dict(ours, friction_model=fr),
+            "value": {"mean_ratio_friction_over_none": r, "n_points": e.get("n")},
+            "reproduced": bool(r is not None and r < 0.95),
+            "why": "the xu friction coefficient here is small (mean mu about 0.005) and its damping term "
+                   "d mu / d v_s is about 0.1 % of the mesh damping: amplitude ratios within 0.1 % of 1 (the "
+                   "seed-mirroring choices -- no damping, a regularised sign -- are in the friction-models "
+                   "study)"})
+    return out
 
 
 def _beta_b(p):
@@ -521,8 +623,10 @@ def _friction_effect(rows: list[dict], fr: str) -> dict:
     bands = {"low (Omega < 0.89)": (0.0, 0.89), "resonance (0.95-1.23)": (0.95, 1.23), "high (1.42-2.0)": (1.42, 2.0 + 1e-9)}
     res = {}
     for d in ("up", "down"):
-        a = {round(r["omega"], 8): r["Delta_pp"] for r in rows if r["friction"] == "none" and r["direction"] == d}
-        b = {round(r["omega"], 8): r["Delta_pp"] for r in rows if r["friction"] == fr and r["direction"] == d}
+        a = {round(r["omega"], 8): r["Delta_pp"] for r in rows
+             if r["friction"] == "none" and r["direction"] == d and r.get("model", "ours") == "ours"}
+        b = {round(r["omega"], 8): r["Delta_pp"] for r in rows
+             if r["friction"] == fr and r["direction"] == d and r.get("model", "ours") == "ours"}
         for name, (lo, hi) in bands.items():
             ratios = [b[o] / a[o] for o in a if lo <= o < hi and o in b and a[o] > 0]
             res.setdefault(name, {})[d] = {"mean_ratio": float(np.mean(ratios)) if ratios else None,
@@ -543,7 +647,7 @@ def plot(result_dir) -> list[Path]:
     sty = {("none", "up"): ("k", "-", "o"), ("none", "down"): ("k", "--", "v"),
            (fr, "up"): ("tab:red", "-", "o"), (fr, "down"): ("tab:red", "--", "v")}
     for (f, d), (col, ls, mk) in sty.items():
-        rr = [r for r in rows if r["friction"] == f and r["direction"] == d]
+        rr = [r for r in rows if r["friction"] == f and r["direction"] == d and r.get("model", "ours") == "ours"]
         rr.sort(key=lambda r: r["order"])
         o = np.array([r["omega"] for r in rr])
         A = np.array([r["Delta_pp"] for r in rr])
@@ -584,6 +688,30 @@ def plot(result_dir) -> list[Path]:
     axes[1].set_ylabel("Delta_min (0: separation, -2: back flank)")
     axes[1].set_xlabel("Omega = omega_mesh / omega_n")
     paths.append(runner.save_figure(fig, out / "amplitude_frequency.png"))
+
+    mrows = [r for r in rows if r.get("model", "ours") == "seed003"]
+    if mrows:
+        fig, axes = runner.figure(1, 2, figsize=(12, 4.5), sharey=True)
+        for ax, f in zip(axes, ("none", fr)):
+            for model, col, lw in (("ours", "k", 2.5), ("seed003", "tab:blue", 1.0)):
+                for d, ls, mk in (("up", "-", "o"), ("down", "--", "v")):
+                    rr = sorted([r for r in rows if r.get("model", "ours") == model and r["friction"] == f
+                                 and r["direction"] == d and FLANK[0] - 1e-9 <= r["omega"] <= FLANK[1] + 1e-9],
+                                key=lambda r: r["order"])
+                    if not rr:
+                        continue
+                    lbl = ("c = 2 xi sqrt(k m) (ours)" if model == "ours" else "c = xi sqrt(k m) (source study reading)")
+                    ax.plot([r["omega"] for r in rr], [r["Delta_pp"] for r in rr], ls + mk, color=col, lw=lw,
+                            ms=3, alpha=0.5 if model == "ours" else 1.0, label=f"{lbl}, sweep {d}")
+            hm = summ.get("mirror", {}) or {}
+            hmf = hm.get("hysteresis", {}).get(f, {})
+            ax.set_title(f"{'no friction' if f == 'none' else f + ' friction'}: source-study reading band "
+                         f"{hmf.get('band_text')}", fontsize=9)
+            ax.axvline(SEED_JUMP_UP, color="0.5", lw=0.8, ls=":")
+            ax.set_xlabel("Omega = omega_mesh / omega_n (dotted: the source study's jump, 0.89)")
+            ax.legend(fontsize=7)
+        axes[0].set_ylabel("Delta_pp")
+        paths.append(runner.save_figure(fig, out / "mirror_flank.png"))
 
     z = np.load(out / "portraits.npz")
     targets = [f"{t:.4f}" for t in PORTRAIT_OMEGAS]
