@@ -153,9 +153,23 @@ PARAMETERS_LIST: list[Parameter] = [
        0.0, 1.0),
     _r("ha_star", 1.0, "1", "Addendum factor h_a*", 0.5, 1.5),
     _r("c_star", 0.25, "1", "Tip clearance factor c*", 0.0, 0.6),
-    _i("hand", 1, "Hand of the pinion helix: +1 right, -1 left (sign of axial forces)", -1, 1),
-    _i("n_slices", 20, "Number of slices per (half) face width", 1, 400),
+    _i("hand", 1, "Hand of the pinion helix (hypoid: of its spiral): +1 right, -1 left (sign of axial forces)", -1, 1),
+    _i("n_slices", 20, "Number of slices per (half) face width (hypoid: cells per contact ellipse)", 1, 400),
     _r("stagger", 0.0, "1", "Herringbone: phase shift of the second half, in base pitches", -1.0, 1.0),
+    # --- hypoid (gear_type 'hypoid'; docs/hypoid.md) ---
+    _r("offset", 0.0317, "m", "hypoid: offset E between the pinion and gear axes", 0.0, 1.0, lo_open=True),
+    _r("pitch_angle_pinion_deg", 16.9, "deg", "hypoid: pinion pitch angle", 1.0, 60.0),
+    _r("pitch_angle_gear_deg", 72.7, "deg", "hypoid: gear pitch angle", 30.0, 89.0),
+    _r("spiral_angle_deg", 45.0, "deg", "hypoid: pinion mean spiral angle (the gear's follows from the offset "
+       "angle); with the pitch angles and the offset it sets the size of the pair", 10.0, 70.0),
+    _r("contact_ratio", 2.2, "1", "hypoid, built-in geometry: total contact ratio (tooth pairs in mesh on "
+       "average)", 1.0, 6.0),
+    _r("k_tooth_pair", 2.5e8, "N/m", "hypoid, built-in geometry: peak stiffness of one tooth pair along the "
+       "normal (sine-shaped over its engagement)", 0.0, 1e13, lo_open=True),
+    _r("R_lengthwise", 1.0, "m", "hypoid, built-in geometry: relative radius of curvature of the flanks along "
+       "the contact ellipse's major axis (lengthwise crowning)", 0.0, 1000.0, lo_open=True),
+    Parameter("tca_file", "str", "", "1", "hypoid: tooth-contact-analysis table (CSV, docs/hypoid.md); '' = the "
+              "built-in approximate geometry at the mean point"),
     # --- material and bodies ---
     _r("E_pinion", 206e9, "Pa", "Young's modulus of the pinion", 1e9, 1e13),
     _r("E_gear", 206e9, "Pa", "Young's modulus of the gear", 1e9, 1e13),
@@ -199,12 +213,14 @@ PARAMETERS_LIST: list[Parameter] = [
        "24-DOF herringbone without input/output inertia: share of the drive and load torques on the left "
        "half (0.5: applied symmetrically)", 0.0, 1.0),
     # --- bearings ---
-    _r("k_x_pinion", 5e8, "N/m", "Pinion bearing stiffness off the line of action (x)", 0.0, 1e13, lo_open=True),
-    _r("k_y_pinion", 5e8, "N/m", "Pinion bearing stiffness along the line of action (y)", 0.0, 1e13, lo_open=True),
-    _r("k_z_pinion", 5e8, "N/m", "Pinion bearing stiffness axial (z)", 0.0, 1e13, lo_open=True),
-    _r("k_x_gear", 5e8, "N/m", "Gear bearing stiffness (x)", 0.0, 1e13, lo_open=True),
-    _r("k_y_gear", 5e8, "N/m", "Gear bearing stiffness (y)", 0.0, 1e13, lo_open=True),
-    _r("k_z_gear", 5e8, "N/m", "Gear bearing stiffness (z)", 0.0, 1e13, lo_open=True),
+    _r("k_x_pinion", 5e8, "N/m", "Pinion bearing stiffness off the line of action (x; hypoid: along X)",
+       0.0, 1e13, lo_open=True),
+    _r("k_y_pinion", 5e8, "N/m", "Pinion bearing stiffness along the line of action (y; hypoid: along Y, axial)",
+       0.0, 1e13, lo_open=True),
+    _r("k_z_pinion", 5e8, "N/m", "Pinion bearing stiffness axial (z; hypoid: along Z)", 0.0, 1e13, lo_open=True),
+    _r("k_x_gear", 5e8, "N/m", "Gear bearing stiffness (x; hypoid: along X)", 0.0, 1e13, lo_open=True),
+    _r("k_y_gear", 5e8, "N/m", "Gear bearing stiffness (y; hypoid: along Y)", 0.0, 1e13, lo_open=True),
+    _r("k_z_gear", 5e8, "N/m", "Gear bearing stiffness (z; hypoid: along Z, axial)", 0.0, 1e13, lo_open=True),
     _r("k_tilt_pinion", 5e7, "N.m/rad", "Pinion bearing tilt stiffness (theta_x, theta_y; 6-DOF bodies)",
        0.0, 1e14, lo_open=True),
     _r("k_tilt_gear", 5e7, "N.m/rad", "Gear bearing tilt stiffness (6-DOF bodies)", 0.0, 1e14, lo_open=True),
@@ -407,6 +423,11 @@ def resolve(case: str | None = None, config_file: str | Path | None = None,
 # reason is formatted with the resolved values.
 _MASSES = ("m_pinion", "m_gear", "J_pinion", "J_gear")
 _XU = ("xu_b1", "xu_b2", "xu_b3", "xu_b4", "xu_b5", "xu_b6", "xu_b7", "xu_b8", "xu_b9")
+_HYPOID = ("offset", "pitch_angle_pinion_deg", "pitch_angle_gear_deg", "spiral_angle_deg", "contact_ratio",
+           "k_tooth_pair", "R_lengthwise", "tca_file")
+_PARALLEL_ONLY = ("m_n", "beta_deg", "beta_b_deg", "x_pinion_shift", "x_gear_shift", "center_distance_set", "x_split",
+                  "ha_star", "c_star", "body_dofs", "stiffness_model", "C_R", "torque_split", "k_shaft_pinion",
+                  "k_shaft_gear", "kt_shaft_pinion", "kt_shaft_gear", "kr_shaft_pinion", "kr_shaft_gear")
 PRECEDENCE: list[tuple[tuple[str, ...], Any, str]] = [
     # one parameter takes precedence over another
     (("beta_deg",), lambda v: v["beta_b_deg"] > 0,
@@ -452,6 +473,12 @@ PRECEDENCE: list[tuple[tuple[str, ...], Any, str]] = [
      "it seeds the second half of a herringbone with te_model 'profile_random' (here {gear_type!r}, "
      "{te_model!r})"),
     (("stagger",), lambda v: v["gear_type"] != "herringbone", "gear_type = {gear_type!r} (used by 'herringbone')"),
+    (_HYPOID, lambda v: v["gear_type"] != "hypoid", "gear_type = {gear_type!r} (used by 'hypoid')"),
+    (_PARALLEL_ONLY, lambda v: v["gear_type"] == "hypoid",
+     "gear_type = 'hypoid': its geometry comes from the hypoid blank data or the tca_file, its mesh stiffness from "
+     "k_tooth_pair or the table, and it has 6-DOF bodies"),
+    (("contact_ratio", "k_tooth_pair", "R_lengthwise"), lambda v: v["gear_type"] == "hypoid" and v["tca_file"] != "",
+     "tca_file = {tca_file!r} is given: the table sets the contact ratio, the tooth-pair stiffness and the radii"),
     (("T_drive",), lambda v: v["drive_mode"] == "speed_pi", "drive_mode = 'speed_pi' (the PI sets the torque)"),
     (("T_drive_start",), lambda v: v["drive_mode"] != "torque_ramp",
      "drive_mode = {drive_mode!r} (used by 'torque_ramp')"),
@@ -467,11 +494,13 @@ def without_effect(values: Mapping[str, Any], names) -> list[tuple[str, str]]:
     the resolved ``values``: another parameter takes precedence, or a model choice leaves it unused."""
     names = set(names)
     out = []
+    seen = set()
     for params, test, reason in PRECEDENCE:
-        hit = [n for n in params if n in names]
+        hit = [n for n in params if n in names and n not in seen]
         if hit and test(values):
             text = reason.format(**values)
             out.extend((n, text) for n in hit)
+            seen.update(hit)
     order = {p.name: i for i, p in enumerate(PARAMETERS_LIST)}
     return sorted(out, key=lambda x: order[x[0]])
 
