@@ -360,6 +360,10 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, sta
     Pf = 0.0
     freeze = ip[IP_FREEZE]
     watch = freeze != 0 or ip[IP_STICK] != 0
+    # stick_model pair_crossing (IP_STICK 2): no constraint; the reversals of each tooth pair's
+    # reference slice (the middle one) are located and counted (apply_state_events)
+    pcross = ip[IP_STICK] == 2
+    nref = ip[IP_N] // 2
     vtol = rp[RP_V_TOL]
     # per-evaluation constants (scalars, so that the per-contact code below touches no extra arrays)
     tau_base = rb1 * th1 / pbt + rp[RP_TAU0]
@@ -492,8 +496,10 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, sta
                 Pf -= pw
                 if watch:
                     gv = vs * mf[c, MF_SDIR] + vtol
+                    if pcross and freeze == 0 and ci[c, CI_SLICE] != nref:
+                        gv = BIG
                     cw[c, CW_G1] = gv
-                    if gv < 0.0 and freeze == 0:
+                    if gv < 0.0 and freeze == 0 and not pcross:
                         idx[nc - 1 - npend] = c
                         npend += 1
             cw[c, CW_F] = F; cw[c, CW_F1] = f1; cw[c, CW_MU] = mu; cw[c, CW_VS] = vs
@@ -914,7 +920,7 @@ def settle_stuck(t, y, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, sta
 def initial_stick(t, y, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, stag, dofv, sij, skc, gtab, ginfo, gsig, odof, mi, mf, ext, cw, aux, Aw, bw, idx, gcur, gw, qv, gs, dy, st):
     """At the start of a run: contacts loaded with |v_s| <= v_tol (e.g. a start from rest) are
     tested for stick at once (they have no zero crossing to detect)."""
-    if ip[IP_STICK] == 0:
+    if ip[IP_STICK] != 1:
         return
     evaluate(t, y, dy, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, stag, dofv, sij, skc, gtab, ginfo, gsig, odof, mi, mf, ext, cw, aux, Aw, bw, idx, gcur, gw, qv, gs)
     for c in range(cs.shape[0]):
@@ -965,13 +971,22 @@ def apply_state_events(t, y, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evp
                 mf[c, MF_SDIR] = -1.0 if f > 0.0 else 1.0
             elif G[c, 1] < 0.0:  # sliding speed reversed
                 any_ev = True
-                if ip[IP_STICK] != 0 and cw[c, CW_F] != 0.0 and rp[RP_MU_S] > 0.0:
+                if ip[IP_STICK] == 1 and cw[c, CW_F] != 0.0 and rp[RP_MU_S] > 0.0:
                     mi[c, MI_STUCK] = 1  # tentatively stuck; checked below
                     mf[c, MF_T0] = t
                     mf[c, MF_SDIR] = -mf[c, MF_SDIR]
                     st[ST_EVENTS] += 1.0
                 else:
                     mf[c, MF_SDIR] = -mf[c, MF_SDIR]
+                    if ip[IP_STICK] == 2 and ci[c, CI_SLICE] == ip[IP_N] // 2 and cw[c, CW_F] != 0.0:
+                        # pair_crossing: the pair's sliding speed crossed zero; a stick event when
+                        # the total friction force (the pinion's x force) is within mu_s x the total
+                        # mesh force
+                        Ftot = 0.0
+                        for cc in range(nc):
+                            Ftot += cw[cc, CW_F]
+                        if abs(aux[AX_SF]) <= rp[RP_MU_S] * abs(Ftot):
+                            st[ST_EVENTS] += 1.0
         settle_stuck(t, y, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, stag, dofv, sij, skc, gtab, ginfo, gsig, odof, mi, mf, ext, cw, aux, Aw, bw, idx, gcur, gw, qv, gs, dy, st)
         if not any_ev:
             break

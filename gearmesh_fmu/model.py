@@ -209,7 +209,9 @@ def build_model(p: dict[str, Any]) -> Model:
     ip[K.IP_LAW] = law_code(p["friction_model"])
     ip[K.IP_STIFF] = smodel
     ip[K.IP_TE] = TE_CODES[p["te_model"]]
-    ip[K.IP_STICK] = 1 if (p["stick_slip"] and p["mu_static"] > 0 and p["friction_model"] != "none") else 0
+    # 1: constraint model, 2: pair_crossing (counts the pairs' sliding-speed zero crossings only)
+    ip[K.IP_STICK] = (2 if p.get("stick_model", "constraint") == "pair_crossing" else 1) \
+        if (p["stick_slip"] and p["mu_static"] > 0 and p["friction_model"] != "none") else 0
     ip[K.IP_DRIVE] = DRIVE_CODES[p["drive_mode"]]
     ip[K.IP_LOAD] = 1
     # frozen sliding direction with located reversals where mu jumps at v_s = 0 (constant, mixed);

@@ -132,6 +132,10 @@ PARAMETERS_LIST: list[Parameter] = [
     _c("stiffness_model", "iso", ("iso", "potential_energy", "fourier"), "Mesh stiffness model"),
     _c("friction_model", "xu", ("none", "constant", "xu", "mixed"), "Friction law"),
     _b("stick_slip", False, "Enable per-contact stick-slip with static coefficient mu_static"),
+    _c("stick_model", "constraint", ("constraint", "pair_crossing"),
+       "Stick-slip model: constraint (a reversing contact sticks while its stick force stays below "
+       "mu_static |F|); pair_crossing (no sticking: every zero crossing of a tooth pair's sliding speed with "
+       "|total friction| <= mu_static x total mesh force counts as a stick event)"),
     _c("te_model", "none", ("none", "sine", "fourier", "profile_random"),
        "Transmission/profile error excitation"),
     # --- geometry (SPEC 2) ---
@@ -460,6 +464,10 @@ PRECEDENCE: list[tuple[tuple[str, ...], Any, str]] = [
      "friction_model = {friction_model!r} (used by 'xu' and 'mixed')"),
     (("friction_sign_width",), lambda v: v["friction_model"] == "none",
      "friction_model = 'none'"),
+    (("stick_model",), lambda v: not v["stick_slip"] or v["friction_model"] == "none",
+     "stick-slip is off (stick_slip = {stick_slip}, friction_model = {friction_model!r})"),
+    (("stick_stabilization",), lambda v: v["stick_model"] == "pair_crossing",
+     "stick_model = 'pair_crossing' (nothing is held stuck)"),
     (("mu_static", "stick_stabilization"), lambda v: not v["stick_slip"] or v["friction_model"] == "none",
      "stick-slip is off (stick_slip = {stick_slip}, friction_model = {friction_model!r})"),
     (("te_amplitude",), lambda v: v["te_model"] == "none", "te_model = 'none'"),

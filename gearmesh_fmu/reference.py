@@ -199,6 +199,12 @@ class ReferenceOracle:
         self.fp = model.fp
         self.sign_width = float(p["friction_sign_width"])  # tanh(v_s / width) instead of sgn (> 0)
         self.direction_held = self.law in (LAW_CONSTANT, LAW_MIXED) and self.sign_width == 0.0
+        # stick_model pair_crossing (the only stick-slip model of the oracle): nothing sticks; the
+        # zero crossings of each tooth pair's sliding speed at its middle slice are counted as stick
+        # events when |sum f| <= mu_s |sum F|
+        self.pair_crossing = int(model.ip[6]) == 2
+        self.mu_static = r("mu_s")
+        self.reference_slice = self.slice == int(model.ip[2]) // 2
         # excitation (SPEC 8)
         self.te_model = int(model.ip[5])
         self.te_coeffs, self.f_pinion, self.f_gear = model.tec, model.fpin, model.fgear
@@ -888,7 +894,8 @@ def reference_run(sim_or_params, t_end: float, dt_output: float, rtol: float = 1
     rows = {name: np.zeros(n_rows) for name in sim.model.out_names}
     dof_names = sim.model.dof_names
     first = {role: idx[0] for role, idx in oracle.roles.items() if idx}
-    stats = dict(segments=0, kinematic=0, te_kinks=0, flank=0, reversal=0, nfev=0, W_switch=0.0)
+    stats = dict(segments=0, kinematic=0, te_kinks=0, flank=0, reversal=0, nfev=0, W_switch=0.0,
+                 pair_crossings=0, stick_events=0)
     W_switch = 0.0
     i_out = 0
 
@@ -913,6 +920,7 @@ def reference_run(sim_or_params, t_end: float, dt_output: float, rtol: float = 1
         # by parts: W_ex = int(F (e' - geo) + k g g') - (E_mesh(t) - E_mesh(t0) + W_switch)
         r["W_excitation"][i] = yi[x + WEX] - (agg["E_mesh"] - E_mesh0 + W_switch)
         r["W_switch"][i] = W_switch
+        r["stick_events"][i] = stats["stick_events"]
         r["E_kinetic"][i] = 0.5 * np.sum(oracle.mass * v ** 2)
         r["E_elastic"][i] = 0.5 * phi @ oracle.K_struct @ phi + agg["E_mesh"]
         for j, nm in enumerate(dof_names):
@@ -973,6 +981,14 @@ def reference_run(sim_or_params, t_end: float, dt_output: float, rtol: float = 1
             c = oracle.contacts(yy, seg_mode)
             return float(np.min(c["v_s"] * seg_mode.sdir[idx] - reversal_offset))
 
+        watched = oracle.reference_slice[idx]  # pair_crossing with a continuous law: reference slices
+
+        def ev_pair_crossing(tt, yy):
+            if not watched.any():
+                return 1.0
+            c = oracle.contacts(yy, seg_mode)
+            return float(np.min((c["v_s"] * seg_mode.sdir[idx] - reversal_offset)[watched]))
+
         ev_switch_ahead.direction = 1.0
         ev_switch_behind.direction = -1.0
         ev_kink.direction = -1.0
@@ -983,6 +999,9 @@ def reference_run(sim_or_params, t_end: float, dt_output: float, rtol: float = 1
             events.append(ev_kink)
         if oracle.direction_held and oracle.law != LAW_NONE:
             events.append(ev_reversal)
+        elif oracle.pair_crossing:
+            ev_pair_crossing.direction = -1.0
+            events.append(ev_pair_crossing)
         for ev in events:
             ev.terminal = True
 
@@ -1037,9 +1056,21 @@ def reference_run(sim_or_params, t_end: float, dt_output: float, rtol: float = 1
         else:
             stats["reversal"] += 1
             c = oracle.contacts(y_e, mode)
-            g = c["v_s"] * mode.sdir[c["idx"]]
-            if not _settle(oracle, t_e, y_e, new):
-                new.sdir[c["idx"][int(np.argmin(g - reversal_offset))]] *= -1.0
+            g = c["v_s"] * mode.sdir[c["idx"]] - reversal_offset
+            if name == "ev_pair_crossing":
+                g = np.where(oracle.reference_slice[c["idx"]], g, np.inf)
+                new.sdir[c["idx"][int(np.argmin(g))]] *= -1.0
+            elif not _settle(oracle, t_e, y_e, new):
+                new.sdir[c["idx"][int(np.argmin(g))]] *= -1.0
+            if oracle.pair_crossing:
+                # the reference slices that crossed (the root, and a mirrored one crossing with it)
+                crossed = oracle.reference_slice[c["idx"]] & (new.sdir[c["idx"]] != mode.sdir[c["idx"]]) \
+                    & (c["F"] != 0.0)
+                if crossed.any():
+                    _, _, agg = oracle.rhs(t_e, y_e, mode, detail=True)
+                    stats["pair_crossings"] += int(crossed.sum())
+                    if abs(agg["F_friction"]) <= oracle.mu_static * abs(agg["F_mesh"]):
+                        stats["stick_events"] += int(crossed.sum())
         if trace:
             changed = np.flatnonzero((new.flank != mode.flank) | (new.sdir != mode.sdir)
                                      | (new.active != mode.active))

@@ -56,6 +56,40 @@ def test_events_per_cycle_recomputed_from_table(result):
             assert r["w_pinion_mean"] == pytest.approx(w, rel=5e-3)
 
 
+def test_events_per_model_and_findings_recomputed_from_the_tables(result):
+    """events_per_cycle {stick_model: {rpm: value}}, the per-passage normalisations and the
+    findings list from the saved CSVs (issue 10)."""
+    out, S = result
+    from gearmesh_fmu.studies.stickslip import trend
+    tables = {"constraint": runner.read_csv(out / "sweep_speed.csv"),
+              "pair_crossing": runner.read_csv(out / "sweep_speed_pair_crossing.csv")}
+    for model, rows in tables.items():
+        assert [r["rpm"] for r in rows] == [float(v) for v in SPEEDS]
+        for r in rows:
+            key = f"{r['rpm']:g}"
+            assert S["events_per_cycle"][model][key] == pytest.approx(r["events_per_cycle"], rel=1e-12)
+            # helical: one tooth pair of 20 slices enters per mesh cycle
+            assert S["events_per_pair_passage"][model][key] == pytest.approx(r["events_per_cycle"], rel=1e-12)
+            assert S["events_per_slice_passage"][model][key] == pytest.approx(r["events_per_cycle"] / 20, rel=1e-12)
+    F = S["findings"]
+    assert all(set(f) == {"seed", "finding", "model", "value", "reproduced", "why"} for f in F)
+    speed = [f for f in F if "speed" in f["finding"]]
+    assert [f["model"]["stick_model"] for f in speed] == ["constraint", "pair_crossing"]
+    for f, model in zip(speed, ("constraint", "pair_crossing")):
+        t = trend([r["rpm"] for r in tables[model]], [r["events_per_cycle"] for r in tables[model]], "e", "speed")
+        assert f["value"] == pytest.approx(t["slope_per_decade"], abs=1e-12)
+        assert f["reproduced"] == (t["slope_per_decade"] > 0)
+    # the constraint model: nothing sticks above the barrier (46 rpm at 1000 N.m)
+    assert S["constraint_barrier_rpm"] == pytest.approx(45.96, rel=2e-3)
+    for r in tables["constraint"]:
+        if r["rpm"] > S["constraint_barrier_rpm"]:
+            assert r["stick_events"] == 0
+    # pair_crossing above the barrier: the one pitch-point crossing per pair passage
+    for r in tables["pair_crossing"]:
+        if r["rpm"] >= 300:
+            assert r["events_per_pair_passage"] == pytest.approx(1.0, abs=0.02)
+
+
 def test_mesh_force_carries_the_torque(result):
     out, S = result
     # independent: F_n cos(beta_b) r_b1 = T_drive (SPEC 11), r_b1 from the seed's geometry; the
@@ -149,7 +183,7 @@ def test_resume_recomputes_only_missing_point(tmp_path):
     assert main(argv) == 0
     S1 = json.loads((out / "summary.json").read_text())
     keys = sorted(S1["points"]["computed"])
-    assert len(keys) == 5 and not S1["points"]["cached"]
+    assert len(keys) == 7 and not S1["points"]["cached"]  # 2 compare, 3 constraint, 2 pair_crossing sweeps
     victim = next(k for k in keys if k.startswith("sweep_rpm3000"))
     (out / "points" / f"{victim}.json").unlink()
     before = {k: (out / "points" / f"{k}.json").stat().st_mtime_ns for k in keys if k != victim}
@@ -176,7 +210,7 @@ def test_dask_scheduler(tmp_path):
                      *argv]) == 0
     a = json.loads((local / "summary.json").read_text())
     b = json.loads((remote / "summary.json").read_text())
-    assert len(b["points"]["computed"]) == 5 and not b["points"]["failed"]
+    assert len(b["points"]["computed"]) == 7 and not b["points"]["failed"]
     for k in ("sweep_speed", "sweep_load"):
         for ra, rb in zip(a[k]["rows"], b[k]["rows"]):
             assert ra["stick_events"] == rb["stick_events"]

@@ -5,6 +5,7 @@ Outputs in ``--out``:
   summary.json                 numbers, trend statements (computed from the data), settings
   compare_<model>.npz          (via points/) time series of the comparison runs
   sweep_speed.csv, sweep_load.csv  stick events per mesh cycle and mean stick duration
+  sweep_speed_pair_crossing.csv    the speed sweep with stick_model pair_crossing
   vs_contact.png               sliding speed at one contact, stick zones shaded (both models)
   pair_forces.png              single-tooth-pair mesh and friction force, both models
   mesh_force.png               total mesh force, both models
@@ -172,8 +173,15 @@ def sweep_point(point: dict) -> dict:
         float(np.trapz(r["n_contacts"], r["t"]))
     mean_dur = d["stick_time"] / d["stick_ends"] if d["stick_ends"] > 0 else float("nan")
     F = r["F_mesh"]
+    from .. import kernel as K
+    halves = int(sim.model.ip[K.IP_NHALF])
+    n_sl = int(sim.p["n_slices"])
     return {
         "rpm": point["rpm"], "speed_rad_s": w, "torque": point["torque"], "z1": z1,
+        "stick_model": sim.p["stick_model"],
+        # one tooth pair per half enters per mesh cycle, each with n_slices slices
+        "events_per_pair_passage": d["stick_events"] / (cycles * halves),
+        "events_per_slice_passage": d["stick_events"] / (cycles * halves * n_sl),
         "t_measured": t_meas, "mesh_period": Tm, "mesh_cycles": cycles,
         "stick_events": d["stick_events"], "stick_ends": d["stick_ends"], "stick_time": d["stick_time"],
         "events_per_cycle": d["stick_events"] / cycles,
@@ -193,7 +201,8 @@ def sweep_point(point: dict) -> dict:
 # ----------------------------------------------------------------------------- analysis helpers
 
 SWEEP_COLUMNS = ["rpm", "speed_rad_s", "torque", "z1", "t_measured", "mesh_period", "mesh_cycles",
-                 "stick_events", "stick_ends", "stick_time", "events_per_cycle", "mean_stick_duration",
+                 "stick_events", "stick_ends", "stick_time", "events_per_cycle", "events_per_pair_passage",
+                 "events_per_slice_passage", "mean_stick_duration",
                  "mean_stick_duration_cycles", "stuck_time_in_window", "contact_time", "mean_contacts_in_mesh",
                  "stick_time_fraction", "sticks_running_at_start", "sticks_running_at_end",
                  "F_mesh_mean", "F_mesh_rms_dev",
@@ -334,12 +343,14 @@ def run(args) -> dict:
                for m in ("sliding", "stickslip")]
     sw = dict(base, cycles=s["sweep_cycles"], max_time=s["max_time"])
     speed_pts = [dict(sw, rpm=float(v), torque=s["torque"], sweep="speed") for v in s["speeds"]]
+    # the same speeds with the source study's formulation (stick_model pair_crossing)
+    pc_pts = [dict(p, overrides=dict(p["overrides"], stick_model="pair_crossing")) for p in speed_pts]
     load_pts = [dict(sw, rpm=s["load_rpm"], torque=float(T), sweep="load") for T in s["loads"]]
     # the load sweep may share a point with the speed sweep: run each distinct point once
     pts, keys = [], []
     for p in cmp_pts:
         pts.append(("compare", p)); keys.append(_cmp_key(p))
-    for p in speed_pts + load_pts:
+    for p in speed_pts + load_pts + pc_pts:
         k = _sweep_key(p)
         if k not in keys:
             pts.append(("sweep", p)); keys.append(k)
@@ -351,6 +362,9 @@ def run(args) -> dict:
 
     speed_rows = [by_key[_sweep_key(p)] for p in speed_pts]
     load_rows = [by_key[_sweep_key(p)] for p in load_pts]
+    pc_rows = [by_key[_sweep_key(p)] for p in pc_pts]
+    runner.write_csv(out / "sweep_speed_pair_crossing.csv", [{c: r[c] for c in SWEEP_COLUMNS} for r in pc_rows],
+                     SWEEP_COLUMNS)
     runner.write_csv(out / "sweep_speed.csv", [{c: r[c] for c in SWEEP_COLUMNS} for r in speed_rows], SWEEP_COLUMNS)
     runner.write_csv(out / "sweep_load.csv", [{c: r[c] for c in SWEEP_COLUMNS} for r in load_rows], SWEEP_COLUMNS)
 
@@ -367,6 +381,10 @@ def run(args) -> dict:
                       "stick events per mesh cycle", "load", seed_claim=False)
     t_speed_dur = trend([r["rpm"] for r in speed_rows], [r["mean_stick_duration"] for r in speed_rows],
                         "mean stick durations", "speed", seed_claim=False)
+    t_speed_pc = trend([r["rpm"] for r in pc_rows], [r["events_per_cycle"] for r in pc_rows],
+                       "stick events per mesh cycle (pair_crossing)", "speed")
+    base_model = resolve_case_model(s)
+    barrier = barrier_rpm(s["case"], s["torque"], s["overrides"])
     both = t_speed["reproduced"] and t_load["reproduced"]
     verdict = ("This model reproduces both of the source study's trends." if both else
                "This model does NOT reproduce " + (
@@ -397,6 +415,34 @@ def run(args) -> dict:
             "events_per_cycle_vs_load": t_load_ev,
             "mean_duration_vs_speed": t_speed_dur,
         },
+        "events_per_cycle": {base_model: {f"{r['rpm']:g}": r["events_per_cycle"] for r in speed_rows},
+                             "pair_crossing": {f"{r['rpm']:g}": r["events_per_cycle"] for r in pc_rows}},
+        "events_per_pair_passage": {base_model: {f"{r['rpm']:g}": r["events_per_pair_passage"] for r in speed_rows},
+                                    "pair_crossing": {f"{r['rpm']:g}": r["events_per_pair_passage"] for r in pc_rows}},
+        "events_per_slice_passage": {base_model: {f"{r['rpm']:g}": r["events_per_slice_passage"] for r in speed_rows},
+                                     "pair_crossing": {f"{r['rpm']:g}": r["events_per_slice_passage"]
+                                                       for r in pc_rows}},
+        "sweep_speed_pair_crossing": {"torque": s["torque"], "csv": "sweep_speed_pair_crossing.csv"},
+        "constraint_barrier_rpm": barrier,
+        "findings": [
+            {"seed": "000", "finding": "stick events per mesh cycle increase with speed",
+             "model": {"stick_model": base_model}, "value": t_speed["slope_per_decade"],
+             "reproduced": bool(t_speed["reproduced"]),
+             "why": (f"a stuck slice must cancel the rolling term r_b1 w1 (w1 + w2) with at most mu_s F_c: above "
+                     f"about {barrier:.3g} rpm at {s['torque']:g} N.m nothing sticks" if base_model == "constraint"
+                     else "")},
+            {"seed": "000", "finding": "stick events per mesh cycle increase with speed",
+             "model": {"stick_model": "pair_crossing"}, "value": t_speed_pc["slope_per_decade"],
+             "reproduced": bool(t_speed_pc["reproduced"]),
+             "why": "every zero crossing of a pair's sliding speed counts (|sum f| <= mu_s |sum F| always holds with "
+                    "the xu coefficient): one per pair passage once the pitch-point crossing is clean, more at low "
+                    "speed where the ringing of the mesh after slice entries and exits (a velocity that does not "
+                    "scale with the speed) crosses the small sliding speed several times"},
+            {"seed": "000", "finding": "mean stick durations increase with load",
+             "model": {"stick_model": base_model}, "value": t_load["slope_per_decade"],
+             "reproduced": bool(t_load["reproduced"]), "why": "" if t_load["reproduced"] else
+             "see the load sweep"},
+        ],
         "seed_trends_reproduced": {"events_grow_with_speed": t_speed["reproduced"],
                                    "durations_grow_with_load": t_load["reproduced"]},
         "verdict": verdict + " " + t_speed["statement"] + ". " + t_load["statement"] + ".",
@@ -408,6 +454,32 @@ def run(args) -> dict:
     summary["figures"] = [str(p) for p in plot(out)]
     runner.write_summary(out, summary)
     return summary
+
+
+def resolve_case_model(s: dict) -> str:
+    from ..parameters import resolve
+    return resolve(s["case"], overrides=s["overrides"])["stick_model"]
+
+
+def barrier_rpm(case: str, torque: float, overrides: dict | None = None) -> float:
+    """Speed above which the constraint model cannot stick a slice at the pitch point (docs):
+    holding v_s = 0 needs the tangential force m_t r_b1 w1 (w1 + w2), m_t = 1/A the tangential
+    effective mass of the contact (A = 1/m1 + rho1^2/J1 + 1/m2 + rho2^2/J2 at the pitch point),
+    and it must stay below mu_s F_c, F_c = T / (r_b1 cos beta_b) shared by the N eps_alpha slices
+    in mesh.  Rigid bodies, 4-DOF layout, no extra shaft inertias."""
+    from ..model import build_model
+    from ..parameters import resolve
+    p = resolve(case, overrides=dict(overrides or {}, T_drive=torque))
+    m = build_model(p)
+    g = m.geo
+    rho1 = g.T1T2 * g.r_b1 / (g.r_b1 + g.r_b2)
+    rho2 = g.T1T2 - rho1
+    mp = [b for b in m.structure.bodies if b.side == "pinion"][0]
+    mg = [b for b in m.structure.bodies if b.side == "gear"][0]
+    A = 1.0 / mp.mass + rho1 ** 2 / m.J_pinion + 1.0 / mg.mass + rho2 ** 2 / m.J_gear
+    Fc = torque / (g.r_b1 * math.cos(g.beta_b)) / (p["n_slices"] * g.g_alpha / g.p_bt)
+    w1 = math.sqrt(p["mu_static"] * Fc * A / (g.r_b1 * (1.0 + g.r_b1 / g.r_b2)))
+    return w1 * 60.0 / (2.0 * math.pi)
 
 
 def _dispatch(kp):
@@ -599,5 +671,17 @@ def plot(result_dir) -> list[Path]:
             _log_ticks(ax, e["x"])
         axes[0, j].set_title(title, fontsize=9)
         axes[-1, j].set_xlabel(xl)
+    # the source study's formulation beside ours: every zero crossing of a pair's sliding speed
+    if (out / "sweep_speed_pair_crossing.csv").exists():
+        pc = runner.read_csv(out / "sweep_speed_pair_crossing.csv")
+        ax = axes[0, 0]
+        ax.plot(P["speed"]["events"]["x"], P["speed"]["events"]["y"], "o-", color="tab:blue", ms=5,
+                label="constraint (this model)")
+        ax.plot([r["rpm"] for r in pc], [r["events_per_cycle"] for r in pc], "^--", color="tab:red", ms=5,
+                label="pair_crossing (the source study's formulation)")
+        if S.get("constraint_barrier_rpm"):
+            ax.axvline(S["constraint_barrier_rpm"], color="0.5", lw=0.8, ls=":",
+                       label=f"constraint barrier {S['constraint_barrier_rpm']:.3g} rpm")
+        ax.legend(fontsize=7)
     figs.append(runner.save_figure(fig, out / "sweep.png"))
     return figs
