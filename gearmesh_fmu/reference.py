@@ -29,7 +29,9 @@ the two material points, the sliding speed the difference of their velocities al
 direction, and the contact forces act on the bodies as forces at that point (force and moment,
 mapped to the DOFs by their directions).
 
-Scope: the sliding friction model (no stick-slip), friction laws none / constant / xu / mixed,
+Scope: the sliding friction model (no constraint stick-slip; stick_model pair_crossing, which
+only counts the tooth pairs' sliding-speed zero crossings, is included), the friction direction
+sgn(v_s) or tanh(v_s / friction_sign_width), friction laws none / constant / xu / mixed,
 stiffness models iso / potential_energy / fourier, every TE model, helical and herringbone with
 4- or 6-DOF bodies (8, 12 and 24 DOF) and input/output inertias, backlash dead zone with drive and
 back flanks.
