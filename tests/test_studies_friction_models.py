@@ -54,7 +54,8 @@ def _ac_rms(t, x, t_skip):
 
 def test_rms_in_summary_equals_rms_from_saved_csv(quick):
     out, s = quick
-    assert set(s["runs"]) == {fm.run_name(f, te) for f in fm.FRICTIONS for te in fm.TES}
+    assert set(s["runs"]) == ({fm.run_name(f, te) for f in fm.FRICTIONS for te in fm.TES}
+                              | {"seed004_" + fm.run_name(f, fm.TES[0]) for f in fm.FRICTIONS})
     for name, m in s["runs"].items():
         d = _series(out, name)
         for sig in fm.SIGNALS:
@@ -62,6 +63,29 @@ def test_rms_in_summary_equals_rms_from_saved_csv(quick):
             assert m[f"rms_{sig}"] == pytest.approx(ref, rel=1e-6, abs=1e-30), (name, sig)
         # the saved acceleration is the derivative of the saved speed
         assert np.allclose(d["alpha1"], np.gradient(d["w1"], d["t"]), rtol=1e-6, atol=1e-6 * np.abs(d["alpha1"]).max())
+
+
+def test_findings_recomputed_from_the_saved_series(quick):
+    """findings (issue 10): per model (our case, the source study's choices), the AC RMS ratios of
+    y1 and F_mesh with friction to without, recomputed from the saved time series."""
+    out, s = quick
+    F = s["findings"]
+    assert all(set(f) == {"seed", "finding", "model", "value", "reproduced", "why"} for f in F)
+    assert [f["model"]["case"] for f in F] == [fm.CASE] * 2 + [fm.MIRROR_CASE] * 2
+    for f in F:
+        prefix = "seed004_" if f["model"]["case"] == fm.MIRROR_CASE else ""
+        sig = "y1" if "y1" in f["finding"] else "F_mesh"
+        n = _series(out, prefix + "none_te")
+        r0 = _ac_rms(n["t"], n[sig], s["t_skip"])
+        for law in ("constant", "xu"):
+            d = _series(out, prefix + f"{law}_te")
+            assert f["value"][f"rms_ratio_{law}_to_none"] == pytest.approx(_ac_rms(d["t"], d[sig], s["t_skip"]) / r0,
+                                                                         rel=1e-6)
+        assert f["reproduced"] == (f["value"]["rms_ratio_constant_to_none"] < 0.95
+                                   and f["value"]["rms_ratio_xu_to_none"] < 0.95)
+    # the mirror runs have no damping at all
+    assert all(s["runs"][f"seed004_{law}_te"]["mean_tau_drive"] == pytest.approx(230.0) for law in fm.FRICTIONS)
+    assert (out / "mirror_time_histories.png").exists()
 
 
 def test_x1_exactly_zero_without_friction_and_nonzero_with(quick):

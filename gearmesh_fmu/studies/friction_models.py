@@ -33,6 +33,9 @@ NAME = "friction-models"
 HELP = "herringbone acceleration run with friction none / constant 0.02 / xu, profile error on and off"
 
 CASE = "herringbone_accel"
+# the source study's own choices (no damping, constant drive torque, ideal friction sign): the
+# mirror runs, friction none / constant / xu with the profile error (--mirror)
+MIRROR_CASE = "herringbone_accel_seed004"
 FRICTIONS = ("none", "constant", "xu")
 TES = ("profile_random", "none")
 SIGNALS = ("x1", "y1", "z1", "alpha1", "w1", "F_mesh")
@@ -54,6 +57,10 @@ def add_arguments(parser) -> None:
     parser.add_argument("--set", action="append", metavar="NAME=VALUE", default=[],
                         help="override a parameter of the case for all six runs (repeatable)")
     parser.add_argument("--frames", type=int, default=300, help="time frames of the SPWVD (300)")
+    import argparse
+    parser.add_argument("--mirror", action=argparse.BooleanOptionalAction, default=True,
+                        help=f"also run the source study's choices (case {MIRROR_CASE}: no damping, constant "
+                             f"drive torque) with friction none / constant / xu and the profile error (default on)")
 
 
 def _overrides(pairs) -> dict:
@@ -75,8 +82,11 @@ def config(args) -> dict:
         slope = (base["w_end"] - base["w_start"]) / (base["t_ramp_end"] - base["t_ramp_start"])
         ov.setdefault("t_ramp_end", ov["t_end"])
         ov["w_end"] = base["w_start"] + slope * (ov["t_ramp_end"] - base["t_ramp_start"])
+    # the mirror runs keep the user's settings but not the set-point ramp (a constant-torque drive)
+    mov = {k: v for k, v in ov.items() if k not in ("t_ramp_end", "w_end")}
     return {"case": CASE, "overrides": ov, "t_skip": 0.05 * ov["t_end"],
-            "frames": int(getattr(args, "frames", 300) or 300)}
+            "frames": int(getattr(args, "frames", 300) or 300),
+            "mirror": bool(getattr(args, "mirror", True)), "mirror_overrides": mov}
 
 
 def tf_settings(fs: float, n: int) -> dict:
@@ -101,9 +111,10 @@ def simulate_point(point: dict, cfg: dict) -> dict:
     """One run (module-level: runs in a worker). Returns arrays of the time histories and TF maps."""
     from ..parameters import resolve
     from ..simulation import simulate
-    ov = dict(cfg["overrides"])
+    mirror = bool(point.get("mirror"))
+    ov = dict(cfg["mirror_overrides"] if mirror else cfg["overrides"])
     ov.update(friction_model=point["friction"], te_model=point["te"])
-    p = resolve(cfg["case"], overrides=ov)
+    p = resolve(MIRROR_CASE if mirror else cfg["case"], overrides=ov)
     t0 = time.perf_counter()
     res = simulate(p)
     wall = time.perf_counter() - t0
@@ -209,6 +220,36 @@ def comparisons(metrics: dict) -> dict:
     return c
 
 
+def _point_name(pt: dict) -> str:
+    return ("seed004_" if pt.get("mirror") else "") + run_name(pt["friction"], pt["te"])
+
+
+def findings(metrics: dict, mirror: bool) -> list[dict]:
+    """The source study's friction findings for our case and (``mirror``) for its own choices:
+    {"seed", "finding", "model", "value", "reproduced", "why"} (values: AC RMS ratios, profile
+    error on)."""
+    out = []
+    models = [("", {"case": CASE, "damping": "mesh xi 0.07, bearings zeta 0.05", "drive": "speed_pi"})]
+    if mirror:
+        models.append(("seed004_", {"case": MIRROR_CASE, "damping": "none", "drive": "constant torque"}))
+    for prefix, model in models:
+        n = metrics[prefix + run_name("none", TES[0])]
+        for sig, what in (("y1", "y1 (line of action)"), ("F_mesh", "the mesh-force fluctuation")):
+            rk = _ratio(metrics[prefix + run_name("constant", TES[0])][f"rms_{sig}"], n[f"rms_{sig}"])
+            rx = _ratio(metrics[prefix + run_name("xu", TES[0])][f"rms_{sig}"], n[f"rms_{sig}"])
+            rep = bool(rk < 0.95 and rx < 0.95)
+            why = ("the friction dissipation is small against the mesh and bearing damping; the friction that "
+                   "reverses at the pitch line excites as much as it damps" if prefix == "" else
+                   "with no other damping friction is the only dissipation" if rep else
+                   "even without damping the friction that reverses at the pitch line excites as well as damps "
+                   "(mu 0.02 / xu: too small to win)")
+            out.append({"seed": "004", "finding": f"friction lowers {what} like damping",
+                        "model": dict(model, friction_model=["constant", "xu"]),
+                        "value": {"rms_ratio_constant_to_none": rk, "rms_ratio_xu_to_none": rx},
+                        "reproduced": rep, "why": why})
+    return out
+
+
 def dominant_frequencies(f: np.ndarray, M: np.ndarray, n: int = 3) -> list[float]:
     """Frequencies of the n largest peaks (f > 20 Hz, at least 5 % of the largest) of the
     time-averaged SPWVD M (signed: cross-terms cancel; see :func:`timefreq.dominant_frequencies`)."""
@@ -219,18 +260,20 @@ def run(args) -> dict:
     out = runner.out_dir(args, NAME)
     cfg = config(args)
     points = [{"friction": f, "te": te} for te in TES for f in FRICTIONS]
+    if cfg["mirror"]:
+        points += [{"friction": f, "te": TES[0], "mirror": True} for f in FRICTIONS]
     log: dict = {}
     t0 = time.perf_counter()
     ov = cfg["overrides"]
     import hashlib
     tag = hashlib.sha1(repr(sorted(ov.items())).encode()).hexdigest()[:10]  # changed settings: new points
     results = runner.map_points(simulate_point, points, args,
-                                key=lambda p: f"{run_name(p['friction'], p['te'])}_{tag}_{POINT_VERSION}",
+                                key=lambda p: f"{_point_name(p)}_{tag}_{POINT_VERSION}",
                                 fn_args=(cfg,), out=out, desc=NAME, log=log)
     wall = time.perf_counter() - t0
     metrics, rows, tf, tfinfo = {}, [], {}, {}
     for pt, r in zip(points, results):
-        name = run_name(pt["friction"], pt["te"])
+        name = _point_name(pt)
         runner.write_csv(out / f"timeseries_{name}.csv", {c: r[c] for c in COLUMNS})
         m = run_metrics(r, cfg["t_skip"])
         m["wall_time_s"] = float(r["wall_time"])
@@ -254,7 +297,7 @@ def run(args) -> dict:
     p = resolve(CASE, overrides=ov)
     # a signal that is exactly 0 or round-off (e.g. z1 without profile error) has no dominant
     # frequency: its map is the spectrum of rounding noise
-    amax = {(run_name(pt["friction"], pt["te"]), sg): float(np.max(np.abs(r[sg][r["t"] >= cfg["t_skip"]])))
+    amax = {(_point_name(pt), sg): float(np.max(np.abs(r[sg][r["t"] >= cfg["t_skip"]])))
             for pt, r in zip(points, results) for sg in SIGNALS}
     ref = {sg: max(v for (n, q), v in amax.items() if q == sg) for sg in SIGNALS}
     dom = {name: {sg: ([] if amax[(name, sg)] <= NOISE_FRACTION * ref[sg] else
@@ -271,6 +314,8 @@ def run(args) -> dict:
         "mesh_frequency_final_Hz": p["z_pinion"] * metrics[run_name("none", "none")]["w1_final"] / (2 * math.pi),
         "runs": metrics,
         "comparisons": comparisons(metrics),
+        "mirror_case": MIRROR_CASE if cfg["mirror"] else None,
+        "findings": findings(metrics, cfg["mirror"]),
         "mean_mu_xu": {te: metrics[run_name("xu", te)]["mean_mu"] for te in TES},
         "spwvd_dominant_frequencies_Hz": dom,
         "spwvd": {"lag_half": int(results[0]["lag_half"]), "fs_Hz": 1.0 / ov["dt_output"],
@@ -366,6 +411,24 @@ def plot(result_dir) -> list[Path]:
         axes[-1, j].set_xlabel(f"t [s]  (t \u2265 {t_skip:g} s: the start-up from rest is left out)")
     fig.legend(loc="upper center", bbox_to_anchor=(0.5, 0.998), ncol=3, fontsize=9, frameon=False)
     paths.append(runner.save_figure(fig, out / "time_histories.png", rect=(0, 0, 1, 0.975)))
+    # ours beside the source study's choices (no damping, constant torque), profile error on
+    if summ.get("mirror_case") and (out / f"timeseries_seed004_{run_name('none', TES[0])}.csv").exists():
+        fig, axes = runner.figure(2, 2, figsize=(13, 7.5))
+        for j, (prefix, title) in enumerate((("", f"{CASE} (mesh and bearing damping, speed PI)"),
+                                             ("seed004_", f"{summ['mirror_case']} (no damping, constant torque)"))):
+            for f in FRICTIONS:
+                d = _load_series(out, prefix + run_name(f, TES[0]))
+                sel = d["t"] >= t_skip
+                for i, sig in enumerate(("y1", "F_mesh")):
+                    x = detrend_poly(d["t"][sel], d[sig][sel])
+                    axes[i, j].plot(d["t"][sel], x, styles[f], color=colors[f], lw=0.6,
+                                    label=f"{FRICTION_LABELS[f]} (AC RMS {np.sqrt(np.mean(x ** 2)):.3g})")
+            for i, sig in enumerate(("y1", "F_mesh")):
+                axes[i, j].set_ylabel(f"{LABELS[sig]}, cubic trend removed")
+                axes[i, j].legend(fontsize=7)
+            axes[0, j].set_title(title, fontsize=9)
+            axes[1, j].set_xlabel("t [s]")
+        paths.append(runner.save_figure(fig, out / "mirror_time_histories.png"))
 
     tf = np.load(out / "tf_maps.npz")
     fw, ts, fsg = tf["wvd_f"], tf["spec_t"], tf["spec_f"]
