@@ -179,6 +179,8 @@ def test_dominant_frequencies_from_the_signed_time_average(quick):
     series = {fm.run_name(f, te): fm._load_series(out, fm.run_name(f, te)) for te in fm.TES for f in fm.FRICTIONS}
     panels = fm.history_panels(series, s["t_skip"])
     for name, per in s["spwvd_dominant_frequencies_Hz"].items():
+        if name.startswith("seed004_"):  # the mirror runs (same code path; their panels are not drawn here)
+            continue
         te = "none" if name.endswith("_note") else "profile_random"
         for sig, dom in per.items():
             zero = [e for e in panels[(te, sig)] if fm.run_name(e["friction"], te) == name][0]["zero"]
