@@ -124,6 +124,11 @@ ENERGY_CASES = {
     "xu_stick_slow": dict(friction_model="xu", stick_slip=True, w_pinion_start=2.0),
     "mixed_stick_slow": dict(friction_model="mixed", stick_slip=True, w_pinion_start=2.0),
     "xu_stick_fast": dict(friction_model="xu", stick_slip=True, te_amplitude=10e-6),
+    # options that mirror the source studies' choices (issue 10)
+    "constant_sign_width": dict(friction_model="constant", friction_sign_width=0.05, stick_slip=False),
+    "xu_pair_crossing_slow": dict(friction_model="xu", stick_slip=True, stick_model="pair_crossing",
+                                  w_pinion_start=2.0),
+    "xu_damping_convention_xi": dict(friction_model="xu", damping_convention="xi"),
 }
 
 
