@@ -71,8 +71,13 @@ def test_findings_recomputed_from_the_saved_series(quick):
     out, s = quick
     F = s["findings"]
     assert all(set(f) == {"seed", "finding", "model", "value", "reproduced", "why"} for f in F)
-    assert [f["model"]["case"] for f in F] == [fm.CASE] * 2 + [fm.MIRROR_CASE] * 2
-    for f in F:
+    assert [f["model"]["case"] for f in F] == [fm.CASE] * 3 + [fm.MIRROR_CASE] * 3
+    for f in [f for f in F if "speed" in f["finding"]]:
+        prefix = "seed004_" if f["model"]["case"] == fm.MIRROR_CASE else ""
+        w = {law: _series(out, prefix + f"{law}_te")["w1"][-1] for law in fm.FRICTIONS}
+        assert f["value"] == pytest.approx({f"w1_final_{law}": w[law] for law in fm.FRICTIONS}, rel=1e-9)
+        assert f["reproduced"] == (bool(prefix) and w["none"] > max(w["constant"], w["xu"]))
+    for f in [f for f in F if "speed" not in f["finding"]]:
         prefix = "seed004_" if f["model"]["case"] == fm.MIRROR_CASE else ""
         sig = "y1" if "y1" in f["finding"] else "F_mesh"
         n = _series(out, prefix + "none_te")

@@ -247,6 +247,14 @@ def findings(metrics: dict, mirror: bool) -> list[dict]:
                         "model": dict(model, friction_model=["constant", "xu"]),
                         "value": {"rms_ratio_constant_to_none": rk, "rms_ratio_xu_to_none": rx},
                         "reproduced": rep, "why": why})
+        w = {law: metrics[prefix + run_name(law, TES[0])]["w1_final"] for law in FRICTIONS}
+        rep = bool(w["none"] > w["constant"] and w["none"] > w["xu"]) and prefix != ""
+        out.append({"seed": "004", "finding": "the pinion speed rises faster without friction",
+                    "model": dict(model, friction_model=list(FRICTIONS)),
+                    "value": {f"w1_final_{law}": w[law] for law in FRICTIONS}, "reproduced": rep,
+                    "why": ("the speed-PI drive holds the set-point: friction shows as a higher drive torque"
+                            if prefix == "" else "the constant drive torque also covers the friction loss"
+                            if rep else "no measurable difference")})
     return out
 
 
