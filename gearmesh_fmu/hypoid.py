@@ -659,7 +659,7 @@ def build_hypoid_model(p):
     ip[K.IP_STICK] = 0
     ip[K.IP_DRIVE] = DRIVE_CODES[p["drive_mode"]]
     ip[K.IP_LOAD] = 1
-    ip[K.IP_FREEZE] = 1 if p["friction_model"] in ("constant", "mixed") else 0
+    ip[K.IP_FREEZE] = 1 if (p["friction_model"] in ("constant", "mixed") and p["friction_sign_width"] == 0.0) else 0
     ip[K.IP_TEGRID] = grid
     ip[K.IP_NDOF] = n
     ip[K.IP_IREF] = st.iref

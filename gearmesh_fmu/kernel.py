@@ -52,8 +52,8 @@ import numpy as np
 from ._jit import njit
 from .drives import DRIVE_FLANGE, EXT_FLANGE_IN, EXT_FLANGE_OUT, flange_shaft, load_torque, pi_drive, ramp
 from .excitation import te_value
-from .friction import (FAST, FP_B, FP_E_2PI, FP_LG_NU0, FP_MU_CAP, FP_VE_FLOOR, FP_XU_CONST, contact_mu,
-                       contact_mu_point, xu_mu_scalar)
+from .friction import (FAST, FP_B, FP_E_2PI, FP_LG_NU0, FP_MU_CAP, FP_SIGN_EPS, FP_VE_FLOOR, FP_XU_CONST,
+                       contact_mu, contact_mu_point, friction_direction, xu_mu_scalar)
 from .stiffness import fourier_k, table_k
 
 # ---- state layout: y = [theta_ref, phi (n), v (n), extras]
@@ -370,6 +370,10 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, s
     Pf = 0.0
     freeze = ip[IP_FREEZE]
     watch = freeze != 0 or ip[IP_STICK] != 0
+    # stick_model pair_crossing (IP_STICK 2): no constraint; the reversals of each tooth pair's
+    # reference slice (the middle one) are located and counted (apply_state_events)
+    pcross = ip[IP_STICK] == 2
+    nref = ip[IP_N] // 2
     vtol = rp[RP_V_TOL]
     # per-evaluation constants (scalars, so that the per-contact code below touches no extra arrays)
     tau_base = rb1 * th1 / pbt + rp[RP_TAU0]
@@ -380,6 +384,7 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, s
     xv0 = fp[FP_VE_FLOOR]; xe = fp[FP_E_2PI]; xl = fp[FP_LG_NU0]; xc = fp[FP_XU_CONST]
     xb2 = fp[FP_B + 1]; xb3 = fp[FP_B + 2]; xb4 = fp[FP_B + 3]; xb5 = fp[FP_B + 4]; xb6 = fp[FP_B + 5]
     xb8 = fp[FP_B + 7]; xcap = fp[FP_MU_CAP]
+    seps = fp[FP_SIGN_EPS]
     # sine/fourier TE is the same for every contact of a helix: evaluate it once per half
     e_h0 = 0.0; de_h0 = 0.0; e_h1 = 0.0; de_h1 = 0.0
     if te == 1 or te == 2:
@@ -504,14 +509,16 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, s
                 if freeze != 0:
                     d = mf[c, MF_SDIR]
                 else:
-                    d = 1.0 if vs > 0.0 else (-1.0 if vs < 0.0 else 0.0)
+                    d = friction_direction(vs, seps)  # sgn(vs), or tanh(vs/eps) (friction_sign_width)
                 f1 = -d * mu * aF
                 pw = f1 * vs
                 Pf -= pw
                 if watch:
                     gv = vs * mf[c, MF_SDIR] + vtol
+                    if pcross and freeze == 0 and ci[c, CI_SLICE] != nref:
+                        gv = BIG
                     cw[c, CW_G1] = gv
-                    if gv < 0.0 and freeze == 0:
+                    if gv < 0.0 and freeze == 0 and not pcross:
                         idx[nc - 1 - npend] = c
                         npend += 1
             cw[c, CW_F] = F; cw[c, CW_F1] = f1; cw[c, CW_MU] = mu; cw[c, CW_VS] = vs
@@ -962,7 +969,7 @@ def settle_stuck(t, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, s
 def initial_stick(t, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs, dy, st):
     """At the start of a run: contacts loaded with |v_s| <= v_tol (e.g. a start from rest) are
     tested for stick at once (they have no zero crossing to detect)."""
-    if ip[IP_STICK] == 0:
+    if ip[IP_STICK] != 1:
         return
     evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
     for c in range(cs.shape[0]):
@@ -1013,13 +1020,22 @@ def apply_state_events(t, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, d
                 mf[c, MF_SDIR] = -1.0 if f > 0.0 else 1.0
             elif G[c, 1] < 0.0:  # sliding speed reversed
                 any_ev = True
-                if ip[IP_STICK] != 0 and cw[c, CW_F] != 0.0 and rp[RP_MU_S] > 0.0:
+                if ip[IP_STICK] == 1 and cw[c, CW_F] != 0.0 and rp[RP_MU_S] > 0.0:
                     mi[c, MI_STUCK] = 1  # tentatively stuck; checked below
                     mf[c, MF_T0] = t
                     mf[c, MF_SDIR] = -mf[c, MF_SDIR]
                     st[ST_EVENTS] += 1.0
                 else:
                     mf[c, MF_SDIR] = -mf[c, MF_SDIR]
+                    if ip[IP_STICK] == 2 and ci[c, CI_SLICE] == ip[IP_N] // 2 and cw[c, CW_F] != 0.0:
+                        # pair_crossing: the pair's sliding speed crossed zero; a stick event when
+                        # the total friction force (the pinion's x force) is within mu_s x the total
+                        # mesh force
+                        Ftot = 0.0
+                        for cc in range(nc):
+                            Ftot += cw[cc, CW_F]
+                        if abs(aux[AX_SF]) <= rp[RP_MU_S] * abs(Ftot):
+                            st[ST_EVENTS] += 1.0
         settle_stuck(t, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs, dy, st)
         if not any_ev:
             break

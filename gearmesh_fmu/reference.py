@@ -29,7 +29,9 @@ the two material points, the sliding speed the difference of their velocities al
 direction, and the contact forces act on the bodies as forces at that point (force and moment,
 mapped to the DOFs by their directions).
 
-Scope: the sliding friction model (no stick-slip), friction laws none / constant / xu / mixed,
+Scope: the sliding friction model (no constraint stick-slip; stick_model pair_crossing, which
+only counts the tooth pairs' sliding-speed zero crossings, is included), the friction direction
+sgn(v_s) or tanh(v_s / friction_sign_width), friction laws none / constant / xu / mixed,
 stiffness models iso / potential_energy / fourier, every TE model, helical and herringbone with
 4- or 6-DOF bodies (8, 12 and 24 DOF) and input/output inertias, backlash dead zone with drive and
 back flanks.
@@ -197,7 +199,14 @@ class ReferenceOracle:
         # friction (SPEC 6)
         self.law = int(model.ip[3])
         self.fp = model.fp
-        self.direction_held = self.law in (LAW_CONSTANT, LAW_MIXED)
+        self.sign_width = float(p["friction_sign_width"])  # tanh(v_s / width) instead of sgn (> 0)
+        self.direction_held = self.law in (LAW_CONSTANT, LAW_MIXED) and self.sign_width == 0.0
+        # stick_model pair_crossing (the only stick-slip model of the oracle): nothing sticks; the
+        # zero crossings of each tooth pair's sliding speed at its middle slice are counted as stick
+        # events when |sum f| <= mu_s |sum F|
+        self.pair_crossing = int(model.ip[6]) == 2
+        self.mu_static = r("mu_s")
+        self.reference_slice = self.slice == int(model.ip[2]) // 2
         # excitation (SPEC 8)
         self.te_model = int(model.ip[5])
         self.te_coeffs, self.f_pinion, self.f_gear = model.tec, model.fpin, model.fgear
@@ -378,13 +387,18 @@ class ReferenceOracle:
         return rho1, rho2, R
 
     # ---------------------------------------------------------------- SPEC 6: friction
+    def _direction(self, v_s):
+        """Friction direction of a sliding contact: sgn(v_s), or tanh(v_s / friction_sign_width)."""
+        return np.tanh(v_s / self.sign_width) if self.sign_width > 0.0 else np.sign(v_s)
+
     def friction(self, F, R, v_s, v_e, sdir):
-        """mu_c from the selected law at line load |F_c|/dl; f1_c = -dir mu |F_c| on the pinion."""
+        """mu_c from the selected law at line load |F_c|/dl; f1_c = -dir mu |F_c| on the pinion, dir the
+        held sliding direction (constant, mixed), sgn(v_s) (xu), or tanh(v_s / friction_sign_width)."""
         n = F.size
         mu, lam = np.zeros(n), np.zeros(n)
         absF = np.abs(F)
         _map_contact_mu(self.law, absF / self.dl, R, v_s, v_e, self.fp, mu, lam)
-        direction = sdir if self.direction_held else np.sign(v_s)
+        direction = sdir if self.direction_held else self._direction(v_s)
         return mu, lam, -direction * mu * absF
 
     # ---------------------------------------------------------------- SPEC 9: drive and load
@@ -735,7 +749,7 @@ class HypoidOracle(ReferenceOracle):
         mu, lam = np.zeros(m), np.zeros(m)
         _map_contact_mu_point(self.law, np.abs(F), frac, xi, lin["ca"], lin["cb"], lin["Re"], lin["Rs"], lin["vs"],
                               lin["ve"], self.fp, mu, lam)
-        direction = mode.sdir[idx] if self.direction_held else np.sign(lin["vs"])
+        direction = mode.sdir[idx] if self.direction_held else self._direction(lin["vs"])
         f1 = -direction * mu * np.abs(F)
         return dict(idx=idx, s=s, tau=tau, pair=pair, flank=flank, e=e, e_rate=e_rate, k=k, k_rate=k_rate,
                     delta=delta, delta_rate=delta_rate, g=gap, F=F, F_elastic=k * gap, v_s=lin["vs"], v_e=lin["ve"],
@@ -882,7 +896,8 @@ def reference_run(sim_or_params, t_end: float, dt_output: float, rtol: float = 1
     rows = {name: np.zeros(n_rows) for name in sim.model.out_names}
     dof_names = sim.model.dof_names
     first = {role: idx[0] for role, idx in oracle.roles.items() if idx}
-    stats = dict(segments=0, kinematic=0, te_kinks=0, flank=0, reversal=0, nfev=0, W_switch=0.0)
+    stats = dict(segments=0, kinematic=0, te_kinks=0, flank=0, reversal=0, nfev=0, W_switch=0.0,
+                 pair_crossings=0, stick_events=0)
     W_switch = 0.0
     i_out = 0
 
@@ -907,6 +922,7 @@ def reference_run(sim_or_params, t_end: float, dt_output: float, rtol: float = 1
         # by parts: W_ex = int(F (e' - geo) + k g g') - (E_mesh(t) - E_mesh(t0) + W_switch)
         r["W_excitation"][i] = yi[x + WEX] - (agg["E_mesh"] - E_mesh0 + W_switch)
         r["W_switch"][i] = W_switch
+        r["stick_events"][i] = stats["stick_events"]
         r["E_kinetic"][i] = 0.5 * np.sum(oracle.mass * v ** 2)
         r["E_elastic"][i] = 0.5 * phi @ oracle.K_struct @ phi + agg["E_mesh"]
         for j, nm in enumerate(dof_names):
@@ -967,6 +983,14 @@ def reference_run(sim_or_params, t_end: float, dt_output: float, rtol: float = 1
             c = oracle.contacts(yy, seg_mode)
             return float(np.min(c["v_s"] * seg_mode.sdir[idx] - reversal_offset))
 
+        watched = oracle.reference_slice[idx]  # pair_crossing with a continuous law: reference slices
+
+        def ev_pair_crossing(tt, yy):
+            if not watched.any():
+                return 1.0
+            c = oracle.contacts(yy, seg_mode)
+            return float(np.min((c["v_s"] * seg_mode.sdir[idx] - reversal_offset)[watched]))
+
         ev_switch_ahead.direction = 1.0
         ev_switch_behind.direction = -1.0
         ev_kink.direction = -1.0
@@ -977,6 +1001,9 @@ def reference_run(sim_or_params, t_end: float, dt_output: float, rtol: float = 1
             events.append(ev_kink)
         if oracle.direction_held and oracle.law != LAW_NONE:
             events.append(ev_reversal)
+        elif oracle.pair_crossing:
+            ev_pair_crossing.direction = -1.0
+            events.append(ev_pair_crossing)
         for ev in events:
             ev.terminal = True
 
@@ -1031,9 +1058,21 @@ def reference_run(sim_or_params, t_end: float, dt_output: float, rtol: float = 1
         else:
             stats["reversal"] += 1
             c = oracle.contacts(y_e, mode)
-            g = c["v_s"] * mode.sdir[c["idx"]]
-            if not _settle(oracle, t_e, y_e, new):
-                new.sdir[c["idx"][int(np.argmin(g - reversal_offset))]] *= -1.0
+            g = c["v_s"] * mode.sdir[c["idx"]] - reversal_offset
+            if name == "ev_pair_crossing":
+                g = np.where(oracle.reference_slice[c["idx"]], g, np.inf)
+                new.sdir[c["idx"][int(np.argmin(g))]] *= -1.0
+            elif not _settle(oracle, t_e, y_e, new):
+                new.sdir[c["idx"][int(np.argmin(g))]] *= -1.0
+            if oracle.pair_crossing:
+                # the reference slices that crossed (the root, and a mirrored one crossing with it)
+                crossed = oracle.reference_slice[c["idx"]] & (new.sdir[c["idx"]] != mode.sdir[c["idx"]]) \
+                    & (c["F"] != 0.0)
+                if crossed.any():
+                    _, _, agg = oracle.rhs(t_e, y_e, mode, detail=True)
+                    stats["pair_crossings"] += int(crossed.sum())
+                    if abs(agg["F_friction"]) <= oracle.mu_static * abs(agg["F_mesh"]):
+                        stats["stick_events"] += int(crossed.sum())
         if trace:
             changed = np.flatnonzero((new.flank != mode.flank) | (new.sdir != mode.sdir)
                                      | (new.active != mode.active))
