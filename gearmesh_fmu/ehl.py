@@ -1338,6 +1338,71 @@ def ehl_table_mu(w, R, vs, Ve, ax, tab):
     return math.exp(asp) + mf, lam
 
 
+@njit(cache=True, inline="always")
+def ehl_table_mu_flat(w, R, vs, Ve, fp, off):
+    """:func:`ehl_table_mu` with the table packed in one flat float array (the kernel's layout,
+    ``pack_table``): ``fp[off:off + N_AX]`` the axis vector ``ax``, then ``tab`` in C order.  The same
+    arithmetic as :func:`ehl_table_mu` (the tests compare the two); written out rather than shared
+    because the kernel calls it per contact with scalars and one array (no views)."""
+    if w <= 0.0 or R <= 0.0:
+        return 0.0, 0.0
+    ve = abs(Ve)
+    if ve < fp[off + AX_VE_FLOOR]:
+        ve = fp[off + AX_VE_FLOOR]
+    sr = abs(vs) / ve
+    if sr > fp[off + AX_SR_MAX]:
+        sr = fp[off + AX_SR_MAX]
+    ns = int(fp[off + AX_NS])
+    nw = int(fp[off + AX_NW])
+    nu = int(fp[off + AX_NU])
+    nr = int(fp[off + AX_NR])
+    i, fw = _axis(math.log(w), fp[off + AX_LW0], fp[off + AX_DLW], nw)
+    j, fu = _axis(math.log(ve), fp[off + AX_LU0], fp[off + AX_DLU], nu)
+    k, fr = _axis(math.log(R), fp[off + AX_LR0], fp[off + AX_DLR], nr)
+    tt = math.asinh(sr / fp[off + AX_S0]) * fp[off + AX_TSCALE]
+    q, fs = _axis(tt, 0.0, 1.0 / (ns - 1), ns)
+    aw = _cr_weights(fw, i, nw)
+    au = _cr_weights(fu, j, nu)
+    ar = _cr_weights(fr, k, nr)
+    nrow = ns + 1
+    base = off + N_AX
+    asp = 0.0
+    lam = 0.0
+    l0 = 0.0
+    l1 = 0.0
+    for a in range(4):
+        ca = aw[a]
+        if ca == 0.0:
+            continue
+        ia = i - 1 + a
+        for b in range(4):
+            cb = ca * au[b]
+            if cb == 0.0:
+                continue
+            jb = j - 1 + b
+            for c in range(4):
+                cc = cb * ar[c]
+                if cc == 0.0:
+                    continue
+                row = base + ((ia * nu + jb) * nr + (k - 1 + c)) * nrow
+                asp += cc * fp[row + TB_ASP]
+                lam += cc * fp[row + TB_LAM]
+                if q >= 1:
+                    l0 += cc * fp[row + TB_LMU + q]
+                l1 += cc * fp[row + TB_LMU + q + 1]
+    if q == 0:
+        sr1 = fp[off + AX_S0] * math.sinh(1.0 / ((ns - 1) * fp[off + AX_TSCALE]))
+        mf = math.exp(l1) * sr / sr1
+    else:
+        mf = math.exp(l0 + fs * (l1 - l0))
+    return math.exp(asp) + mf, lam
+
+
+def pack_table(T: "EhlTable") -> np.ndarray:
+    """The flat array read by :func:`ehl_table_mu_flat` at offset 0: ``ax`` then ``tab`` (C order)."""
+    return np.concatenate([np.asarray(T.ax, dtype=float), np.ascontiguousarray(T.tab, dtype=float).ravel()])
+
+
 # --------------------------------------------------------------------------- one contact, plots
 
 

@@ -5,7 +5,10 @@ Sign convention (SPEC 6): the kinetic friction force on the pinion acts along x 
 sliding ``v_s = u1 - u2``: ``f1 = -sgn(v_s) mu |F_c|``, ``f2 = -f1``; the power it dissipates is
 ``|f1 v_s|``.
 
-Law codes (the FMU ``friction_model`` Integer): 0 none, 1 constant, 2 xu, 3 mixed.
+Law codes (the FMU ``friction_model`` Integer): 0 none, 1 constant, 2 xu, 3 mixed, 4 ehl (the mu
+table of the numerical line-contact EHL solver, ``ehl.py``/``ehl_law.py``); internal code 5
+``prescribed``: mu per contact given as a table over time (the coupled tribo-dynamic iteration,
+``tribo.py``), interpolated linearly, exact at its nodes.
 
 Guards of the Xu formula (documented in docs/physics.md):
 * the entrainment speed is floored at ``ve_floor`` (default 0.05 m/s) both in ``Ve^b6`` and in
@@ -20,8 +23,9 @@ import math
 import numpy as np
 
 from ._jit import njit
+from .ehl import ehl_table_mu_flat
 
-LAW_NONE, LAW_CONSTANT, LAW_XU, LAW_MIXED = 0, 1, 2, 3
+LAW_NONE, LAW_CONSTANT, LAW_XU, LAW_MIXED, LAW_EHL, LAW_PRESCRIBED = 0, 1, 2, 3, 4, 5
 
 # layout of the float parameter vector ``fp`` passed to the kernel
 FP_MU_CONST, FP_E_RED, FP_NU0_CP, FP_S_UM, FP_VE_FLOOR, FP_MU_CAP = 0, 1, 2, 3, 4, 5
@@ -29,7 +33,11 @@ FP_B = 6  # 9 coefficients b1..b9 at fp[6:15]
 FP_ETA0, FP_PV, FP_SIGMA, FP_MU_BD, FP_LOAD_FLOOR = 15, 16, 17, 18, 19
 # constants of the Xu formula precomputed once: E'/2pi, log10(nu0), b1 + b9 exp(S) + b7 ln(nu0)
 FP_E_2PI, FP_LG_NU0, FP_XU_CONST = 20, 21, 22
-N_FP = 23
+# offsets of the blocks appended after the N_FP scalars (0 = absent): the ehl mu table
+# (``ehl.pack_table``: axis vector, then the packed table) and the prescribed mu
+# (``ehl_law.attach_prescribed``: n, n_contacts, n times, then n rows of n_contacts values)
+FP_TAB, FP_PRE = 23, 24
+N_FP = 25
 
 # fast-math flags without nnan/ninf (non-finite checks must survive)
 FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
@@ -37,8 +45,9 @@ FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
 LAMBDA_PEAK = 2.26  # f_lambda reaches 1 here; held at 1 above
 
 
-def friction_params(p) -> np.ndarray:
-    """The float vector ``fp`` from a resolved parameter dict."""
+def friction_params(p, geo=None) -> np.ndarray:
+    """The float vector ``fp`` from a resolved parameter dict; with friction_model 'ehl' the mu table
+    over the ranges of this gear pair (``geo``, ``ehl_law.case_table``) is appended."""
     fp = np.zeros(N_FP)
     fp[FP_MU_CONST] = p["mu_const"]
     fp[FP_E_RED] = reduced_modulus(p["E_pinion"], p["nu_pinion"], p["E_gear"], p["nu_gear"])
@@ -56,11 +65,18 @@ def friction_params(p) -> np.ndarray:
     fp[FP_E_2PI] = fp[FP_E_RED] / (2.0 * math.pi)
     fp[FP_LG_NU0] = math.log10(fp[FP_NU0_CP])
     fp[FP_XU_CONST] = fp[FP_B] + fp[FP_B + 8] * math.exp(fp[FP_S_UM]) + fp[FP_B + 6] * math.log(fp[FP_NU0_CP])
+    if p["friction_model"] == "ehl":
+        from .ehl_law import attach_table, case_table
+        if geo is None:
+            from .parameters import ParameterError
+            raise ParameterError("parameter 'friction_model' = 'ehl' needs the gear geometry for its mu table "
+                                 "(a parallel-axis pair: helical or herringbone)")
+        fp = attach_table(fp, case_table(p, geo))
     return fp
 
 
 def law_code(name: str) -> int:
-    return {"none": LAW_NONE, "constant": LAW_CONSTANT, "xu": LAW_XU, "mixed": LAW_MIXED}[name]
+    return {"none": LAW_NONE, "constant": LAW_CONSTANT, "xu": LAW_XU, "mixed": LAW_MIXED, "ehl": LAW_EHL}[name]
 
 
 @njit(cache=True)
@@ -171,14 +187,44 @@ def mixed_mu(w, R, vs, Ve, fp):
 
 @njit(cache=True, inline="always")
 def contact_mu(law, w, R, vs, Ve, fp):
-    """Kinetic friction coefficient (>= 0) and film parameter lambda (0 unless law is mixed)."""
+    """Kinetic friction coefficient (>= 0) and film parameter lambda (0 unless law is mixed or ehl).
+    (The prescribed law, code 5, depends on time and contact: see :func:`prescribed_slot`.)"""
     if law == LAW_NONE:
         return 0.0, 0.0
     if law == LAW_CONSTANT:
         return fp[FP_MU_CONST], 0.0
     if law == LAW_XU:
         return xu_mu_guarded(w, R, vs, Ve, fp), 0.0
+    if law == LAW_EHL:  # the steady-EHL table (ehl.ehl_table_mu on the packed table)
+        return ehl_table_mu_flat(w, R, vs, Ve, fp, int(fp[FP_TAB]))
     return mixed_mu(w, R, vs, Ve, fp)
+
+
+@njit(cache=True, inline="always")
+def prescribed_slot(t, fp):
+    """Row and weight of time t in the prescribed-mu block of ``fp`` (law 5): (first value index,
+    number of contacts, fraction).  mu_c = fp[i + c] + f (fp[i + nc + c] - fp[i + c]), and f = 0
+    exactly at a node time (the value is then the node's, bit for bit) and outside the time range
+    (the end rows are held)."""
+    po = int(fp[FP_PRE])
+    n = int(fp[po])
+    nc = int(fp[po + 1])
+    t0 = po + 2
+    v0 = t0 + n
+    if t <= fp[t0]:
+        return v0, nc, 0.0
+    if t >= fp[t0 + n - 1]:
+        return v0 + (n - 1) * nc, nc, 0.0
+    lo = 0
+    hi = n - 1  # fp[t0 + lo] < t < fp[t0 + hi]
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if fp[t0 + mid] <= t:
+            lo = mid
+        else:
+            hi = mid
+    ta = fp[t0 + lo]
+    return v0 + lo * nc, nc, (t - ta) / (fp[t0 + lo + 1] - ta)
 
 
 def regime(lam: float) -> str:

@@ -48,8 +48,8 @@ import numpy as np
 from ._jit import njit
 from .drives import DRIVE_FLANGE, EXT_FLANGE_IN, EXT_FLANGE_OUT, flange_shaft, load_torque, pi_drive, ramp
 from .excitation import te_value
-from .friction import (FAST, FP_B, FP_E_2PI, FP_LG_NU0, FP_MU_CAP, FP_VE_FLOOR, FP_XU_CONST, contact_mu,
-                       contact_mu_point, xu_mu_scalar)
+from .friction import (FAST, FP_B, FP_E_2PI, FP_LG_NU0, FP_MU_CAP, FP_VE_FLOOR, FP_XU_CONST, LAW_PRESCRIBED,
+                       contact_mu, contact_mu_point, prescribed_slot, xu_mu_scalar)
 from .stiffness import fourier_k, table_k
 
 # ---- state layout: y = [theta_ref, phi (n), v (n), extras]
@@ -355,6 +355,11 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, sta
     xv0 = fp[FP_VE_FLOOR]; xe = fp[FP_E_2PI]; xl = fp[FP_LG_NU0]; xc = fp[FP_XU_CONST]
     xb2 = fp[FP_B + 1]; xb3 = fp[FP_B + 2]; xb4 = fp[FP_B + 3]; xb5 = fp[FP_B + 4]; xb6 = fp[FP_B + 5]
     xb8 = fp[FP_B + 7]; xcap = fp[FP_MU_CAP]
+    # prescribed mu per contact (law 5, the coupled tribo-dynamic iteration): the row of t in the
+    # time table, once per evaluation; pfr = 0 exactly at a node time
+    pv0 = 0; pnc = 0; pfr = 0.0
+    if law == LAW_PRESCRIBED:
+        pv0, pnc, pfr = prescribed_slot(t, fp)
     # sine/fourier TE is the same for every contact of a helix: evaluate it once per half
     e_h0 = 0.0; de_h0 = 0.0; e_h1 = 0.0; de_h1 = 0.0
     if te == 1 or te == 2:
@@ -441,7 +446,12 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, sta
             vs = nu * (gU0 + a * gU1 + b * (gU2 + b * gU3))
             ve = 0.5 * (gW0 + a * gW1 + b * gW2)
             aF = abs(F)
-            if not par:
+            if law == LAW_PRESCRIBED:
+                mu = fp[pv0 + c]
+                if pfr != 0.0:
+                    mu += pfr * (fp[pv0 + pnc + c] - mu)
+                lam = 0.0
+            elif not par:
                 mu, lam = contact_mu_point(law, aF, cs[c, CS_FRAC], cs[c, CS_RX], cs[c, CS_RY], vs, ve, fp)
             elif law == 2:  # xu: scalar call on the hot path (same function as contact_mu uses)
                 mu = xu_mu_scalar(aF / dl, R, vs, ve, xv0, xe, xl, xc, xb2, xb3, xb4, xb5, xb6, xb8, xcap)

@@ -208,10 +208,11 @@ def build_model(p: dict[str, Any]) -> Model:
     ip[K.IP_STICK] = 1 if (p["stick_slip"] and p["mu_static"] > 0 and p["friction_model"] != "none") else 0
     ip[K.IP_DRIVE] = DRIVE_CODES[p["drive_mode"]]
     ip[K.IP_LOAD] = 1
-    # frozen sliding direction with located reversals where mu jumps at v_s = 0 (constant, mixed);
-    # xu is continuous through v_s = 0 (mu ~ |SR|^b3), so its reversals are only located when a
-    # stick onset is plausible (kernel.evaluate, event functions)
-    ip[K.IP_FREEZE] = 1 if p["friction_model"] in ("constant", "mixed") else 0
+    # frozen sliding direction with located reversals where mu jumps at v_s = 0 (constant, mixed,
+    # ehl: mu_bd x the asperity load share at v_s = 0); xu is continuous through v_s = 0
+    # (mu ~ |SR|^b3), so its reversals are only located when a stick onset is plausible
+    # (kernel.evaluate, event functions)
+    ip[K.IP_FREEZE] = 1 if p["friction_model"] in ("constant", "mixed", "ehl") else 0
     ip[K.IP_TEGRID] = int(p["te_grid"])
     ip[K.IP_NDOF] = n
     ip[K.IP_IREF] = st.iref
@@ -235,7 +236,7 @@ def build_model(p: dict[str, Any]) -> Model:
         setr(name, v)
 
     fpin, fgear = random_fields(p, nh, P, N)
-    model = _pack(p, geo, st, ip, rp, cs, ci, friction_params(p), fourier_coeffs(p), pet, te_coeffs(p), fpin,
+    model = _pack(p, geo, st, ip, rp, cs, ci, friction_params(p, geo), fourier_coeffs(p), pet, te_coeffs(p), fpin,
                   fgear, evph, stag, gtab, ginfo, gsig)
     model.iso = iso
     _mesh_damping(model)

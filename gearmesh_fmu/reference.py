@@ -29,7 +29,7 @@ the two material points, the sliding speed the difference of their velocities al
 direction, and the contact forces act on the bodies as forces at that point (force and moment,
 mapped to the DOFs by their directions).
 
-Scope: the sliding friction model (no stick-slip), friction laws none / constant / xu / mixed,
+Scope: the sliding friction model (no stick-slip), friction laws none / constant / xu / mixed / ehl,
 stiffness models iso / potential_energy / fourier, every TE model, helical and herringbone with
 4- or 6-DOF bodies (8, 12 and 24 DOF) and input/output inertias, backlash dead zone with drive and
 back flanks.
@@ -45,7 +45,7 @@ Discrete mode and its events (all terminal events of solve_ivp; the run restarts
 * flank changes (SPEC 5 backlash): drive flank while delta > 0, free flight for
   -2B <= delta <= 0, back flank for delta < -2B (with 2B = 0 a contact goes straight from the drive
   to the back flank);
-* friction reversal for the laws with a jump of mu at v_s = 0 (constant, mixed): the friction
+* friction reversal for the laws with a jump of mu at v_s = 0 (constant, mixed, ehl): the friction
   direction is held between events and flipped when v_s crosses 0.  The xu law is continuous
   through v_s = 0 (mu ~ |SR|^b3), so it uses sgn(v_s) directly.
 
@@ -77,7 +77,7 @@ from .stiffness import fourier_k, table_k
 INT, WIN, WOUT, WFR, WDM, WDB, WEX = range(7)
 
 DRIVE_TORQUE, DRIVE_SPEED_PI, DRIVE_TORQUE_RAMP = 0, 1, 2
-LAW_NONE, LAW_CONSTANT, LAW_XU, LAW_MIXED = 0, 1, 2, 3
+LAW_NONE, LAW_CONSTANT, LAW_XU, LAW_MIXED, LAW_EHL = 0, 1, 2, 3, 4
 STIFF_ISO, STIFF_PE, STIFF_FOURIER = 0, 1, 2
 TE_RANDOM = 3
 
@@ -197,7 +197,7 @@ class ReferenceOracle:
         # friction (SPEC 6)
         self.law = int(model.ip[3])
         self.fp = model.fp
-        self.direction_held = self.law in (LAW_CONSTANT, LAW_MIXED)
+        self.direction_held = self.law in (LAW_CONSTANT, LAW_MIXED, LAW_EHL)
         # excitation (SPEC 8)
         self.te_model = int(model.ip[5])
         self.te_coeffs, self.f_pinion, self.f_gear = model.tec, model.fpin, model.fgear
