@@ -13,7 +13,9 @@ ranges *this gear pair and operating point* need and interpolated per contact in
   and the case's ``w_pinion_max``; a run that starts from or ramps from rest goes down to
   ``ve_floor``); or ``ehl_table_ue_min`` / ``ehl_table_ue_max`` if > 0;
 * w: ``ehl_table_w_max`` if > 0, else 4 F_nom / L_min (F_nom = T_nom/(r_b1 cos beta_b) the
-  nominal normal force, L_min the shortest total contact-line length), down to w_max / 100;
+  nominal normal force, L_min the shortest total contact-line length), down to w_max / 1000 (a
+  resonance unloads the contacts: at the mesh-mode resonance of helical_hshl, 500 rad/s, w drops to
+  150 N/m);
 * SR: 0 .. 2 (21 nodes, dense near 0);
 * ``ehl_table_per_decade`` nodes per decade in w, u_e and R (default 4, at least 4 nodes).
 
@@ -36,7 +38,7 @@ from .friction import FP_PRE, FP_TAB, N_FP
 from .parameters import ParameterError
 
 W_FACTOR = 4.0  # automatic w_max = W_FACTOR * F_nom / L_min
-W_DECADES = 2.0  # w_min = w_max / 10**W_DECADES
+W_DECADES = 3.0  # w_min = w_max / 10**W_DECADES
 SPEED_LO, SPEED_HI = 0.75, 1.25  # margins on the case's speed range
 R_MARGIN = 0.02
 T_FALLBACK = 1000.0  # N.m, when no torque can be derived from the parameters

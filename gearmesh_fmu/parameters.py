@@ -272,7 +272,7 @@ PARAMETERS_LIST: list[Parameter] = [
     _r("ehl_x_outlet", 0.0, "1", "ehl: outlet of the solver domain in Hertz half-widths; 0 = automatic",
        0.0, 50.0, group="ehl"),
     _r("ehl_table_w_max", 0.0, "N/m",
-       "ehl law: largest line load of the mu table (down to 1/100 of it); 0 = 4 x the nominal normal "
+       "ehl law: largest line load of the mu table (down to 1/1000 of it); 0 = 4 x the nominal normal "
        "force over the shortest contact-line length", 0.0, 1e10, group="ehl"),
     _r("ehl_table_ue_min", 0.0, "m/s",
        "ehl law: smallest entrainment speed of the mu table; 0 = from the case's speed range", 0.0, 1e3,

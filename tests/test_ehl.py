@@ -396,8 +396,8 @@ def test_registry_declares_the_ehl_inputs():
                        ("ehl_x_inlet", "1"), ("ehl_x_outlet", "1")):
         par = PARAMETERS[name]
         assert par.unit == unit and par.description and par.group == "ehl"
-    # the FMU does not expose the EHL inputs until the kernel supports the law
-    assert "ehl" not in PARAMETERS["friction_model"].choices
+    # the law 'ehl' is friction_model code 4 (the FMU's Integer; tests/test_ehl_law.py runs it)
+    assert PARAMETERS["friction_model"].choices.index("ehl") == 4
     with pytest.raises(ParameterError, match="ehl_tau0"):
         resolve(overrides=dict(ehl_tau0=-1.0))
     ep = ehl.ehl_params(resolve(overrides=dict(ehl_roelands_z=0.6, viscosity=0.02)))

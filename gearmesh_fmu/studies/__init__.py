@@ -22,6 +22,7 @@ STUDIES = {
     "sweep": "gearmesh_fmu.studies.sweep",
     "mu-map": "gearmesh_fmu.studies.mu_map",
     "hypoid": "gearmesh_fmu.studies.hypoid",
+    "tribo-dynamics": "gearmesh_fmu.studies.tribo_dynamics",
 }
 
 #: one line per study for ``gearmesh study --help`` (no import needed); docs/study_*.md has the rest
@@ -36,6 +37,8 @@ DESCRIPTIONS = {
               "load, film parameter and regime (docs/study_mu_map.md)",
     "hypoid": "hypoid pair 10/43: mu_mix over a mesh cycle and its mean over speed and load, dynamic response "
               "with the time-varying mu_mix against constant mu = 0.1 (docs/study_hypoid.md)",
+    "tribo-dynamics": "coupled dynamics - transient EHL iteration on helical_hshl: mu and film under dynamic vs "
+                      "static load, the resonance with and without the coupling (docs/study_tribo_dynamics.md)",
 }
 
 
