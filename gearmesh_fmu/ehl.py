@@ -965,6 +965,15 @@ def _transient_step(prev: EhlSolution, dt, w, R, ue, sr, ep, n, x_range):
                    history=hist), s
 
 
+def _safe_step(prev, dt, w, R, ue, sr, ep, n, x_range):
+    """One transient step, or None when its Newton iteration met a singular Jacobian (a contact
+    that unloads or reloads within a step at a resonance); the caller retries or restarts."""
+    try:
+        return _transient_step(prev, dt, w, R, ue, sr, ep, n, x_range)[0]
+    except np.linalg.LinAlgError:
+        return None
+
+
 def solve_transient(t, w, ue, sr, R, ep: np.ndarray | None = None, *, n: int | None = None,
                     substeps: int = 1) -> TransientResult:
     """Transient line-contact EHL along one contact's history: arrays (or scalars, for R etc.)
@@ -1012,17 +1021,21 @@ def solve_transient(t, w, ue, sr, R, ep: np.ndarray | None = None, *, n: int | N
                 wk = w[k - 1] + f * (w[k] - w[k - 1])
                 uk = ue[k - 1] + f * (ue[k] - ue[k - 1])
                 Rk = R[k - 1] + f * (R[k] - R[k - 1])
-                sol, _ = _transient_step(prev, dt, wk, Rk, uk, sr[k], ep, n, x_range)
-                if not sol.converged:  # retry with four smaller steps
+                sol = _safe_step(prev, dt, wk, Rk, uk, sr[k], ep, n, x_range)
+                if sol is None or not sol.converged:  # retry with four smaller steps
                     p2 = prev
                     for q in range(1, 5):
                         fq = (j - 1 + q / 4.0) / substeps
-                        sol, _ = _transient_step(p2, dt / 4.0, w[k - 1] + fq * (w[k] - w[k - 1]),
-                                                 R[k - 1] + fq * (R[k] - R[k - 1]),
-                                                 ue[k - 1] + fq * (ue[k] - ue[k - 1]), sr[k], ep, n, x_range)
+                        sol = _safe_step(p2, dt / 4.0, w[k - 1] + fq * (w[k] - w[k - 1]),
+                                         R[k - 1] + fq * (R[k] - R[k - 1]),
+                                         ue[k - 1] + fq * (ue[k] - ue[k - 1]), sr[k], ep, n, x_range)
+                        if sol is None:
+                            break
                         p2 = sol
+                if sol is None:
+                    break
                 prev = sol
-            if not sol.converged:  # give up on the history at this sample: restart steady
+            if sol is None or not sol.converged:  # give up on the history at this sample: restart steady
                 st = solve_steady(w[k], R[k], ue[k], sr[k], ep, n=n, x_range=x_range)
                 st.converged = False
                 sol = st

@@ -67,10 +67,11 @@ def friction_params(p, geo=None) -> np.ndarray:
     fp[FP_XU_CONST] = fp[FP_B] + fp[FP_B + 8] * math.exp(fp[FP_S_UM]) + fp[FP_B + 6] * math.log(fp[FP_NU0_CP])
     if p["friction_model"] == "ehl":
         from .ehl_law import attach_table, case_table
-        if geo is None:
+        if geo is None or p["gear_type"] == "hypoid":
             from .parameters import ParameterError
-            raise ParameterError("parameter 'friction_model' = 'ehl' needs the gear geometry for its mu table "
-                                 "(a parallel-axis pair: helical or herringbone)")
+            raise ParameterError(f"parameter 'friction_model' = 'ehl' is invalid for gear_type = {p['gear_type']!r}: "
+                                 "the line-contact EHL law needs a parallel-axis pair (helical or herringbone); "
+                                 "expected friction_model none, constant, xu or mixed")
         fp = attach_table(fp, case_table(p, geo))
     return fp
 

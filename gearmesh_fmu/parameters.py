@@ -130,8 +130,7 @@ PARAMETERS_LIST: list[Parameter] = [
     _i("body_dofs", 4, "DOFs per gear body: 4 (x, y, z, theta) or 6 (adds the tilts theta_x, theta_y; "
        "a herringbone's halves then become separate bodies joined by the intermediate shaft: 24 DOF)", 4, 6),
     _c("stiffness_model", "iso", ("iso", "potential_energy", "fourier"), "Mesh stiffness model"),
-    _c("friction_model", "xu", ("none", "constant", "xu", "mixed", "ehl"),
-       "Friction law (ehl: the mu table of the numerical line-contact EHL solver)"),
+    _c("friction_model", "xu", ("none", "constant", "xu", "mixed", "ehl"), "Friction law"),
     _b("stick_slip", False, "Enable per-contact stick-slip with static coefficient mu_static"),
     _c("te_model", "none", ("none", "sine", "fourier", "profile_random"),
        "Transmission/profile error excitation"),

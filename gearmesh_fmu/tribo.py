@@ -307,10 +307,10 @@ class CoupledDynamics:
         p["friction_model"] = "ehl"  # the warm-up and the table initial guess use the table law
         self.params = resolve(overrides=p)
         self.settings = settings
+        w = nominal_speed(self.params)  # (before the model and its table are built)
         self.sim = Simulator(self.params)
         m = self.sim.model
         self.fp_table = m.fp.copy()
-        w = nominal_speed(self.params)
         self.mesh_period = 2.0 * math.pi / (w * m.geo.z1)
         t0 = time.perf_counter()
         p0 = self.params

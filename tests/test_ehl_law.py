@@ -169,6 +169,6 @@ def test_bad_inputs():
         ehl_law.attach_prescribed(fp, [0.0, 1.0], np.zeros((3, 3)))
     with pytest.raises(ParameterError, match=">= 0"):
         ehl_law.attach_prescribed(fp, [0.0, 1.0], -np.ones((2, 3)))
-    with pytest.raises(ParameterError, match="friction_model"):
-        from gearmesh_fmu.friction import friction_params
-        friction_params(resolve("helical_hshl", overrides=dict(friction_model="ehl")))  # no geometry
+    from gearmesh_fmu.model import build_model
+    with pytest.raises(ParameterError, match="'friction_model' = 'ehl' is invalid for gear_type = 'hypoid'"):
+        build_model(resolve("hypoid", overrides=dict(friction_model="ehl")))

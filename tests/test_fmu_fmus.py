@@ -291,6 +291,32 @@ def test_gearmesh_adapter_state_and_errors(fmus):
     bad.close(terminate=False)
 
 
+def test_gearmesh_ehl_law_code_4_is_the_library_run(fmus):
+    """friction_model = 4 (ehl, the steady-EHL mu table) in the GearMesh FMU: the run is the
+    library's with the same input torques (the table is built or read from the cache at
+    initialization)."""
+    import warnings
+    from gearmesh_fmu.parameters import resolve
+    from gearmesh_fmu.simulation import Simulator
+    g = Inst(fmus["GearMesh"])
+    g.set(case="helical_hshl", friction_model=4, n_slices=8, tau_drive=5000.0, tau_load=8809.5238095)
+    g.s.exitInitializationMode()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        p = resolve("helical_hshl", overrides=dict(friction_model="ehl", n_slices=8))
+    sim = Simulator(p)
+    sim.use_input_torques()
+    sim.initialize(5000.0, 8809.5238095)
+    for n in range(5):
+        g.s.doStep(n * 1e-4, 1e-4)
+        sim.advance((n + 1) * 1e-4, 5000.0, 8809.5238095)
+    got = g.get("F_mesh", "F_friction", "mu_mean", "W_friction")
+    want = tuple(sim.outputs()[k] for k in ("F_mesh", "F_friction", "mu_mean", "W_friction"))
+    assert got == pytest.approx(want, rel=1e-9)
+    assert 0.005 < got[2] < 0.03  # the EHL friction level of this oil
+    g.close()
+
+
 def test_all_three_in_one_process_via_cosim(fmus):
     from gearmesh_fmu.cosim import CoSimulation
     from drivetrain_examples.acceleration_run import CONNECTIONS, REFERENCE_PARAMETERS
