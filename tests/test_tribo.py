@@ -122,3 +122,19 @@ def test_bad_settings_and_pairs():
         tribo.CouplingSettings(initial="steady").check()
     with pytest.raises(ParameterError, match="w_pinion_start"):
         tribo.coupled_iteration(_p(w_pinion_start=0.0), tribo.CouplingSettings(cycles=1, warmup_cycles=0))
+
+
+def test_zero_and_table_starts_reach_the_same_fixed_point():
+    """mu^(0) = 0 (the source study's start) and mu^(0) from the table law converge to the same
+    mu(t) and mesh force (to the tolerance)."""
+    p = _p()
+    out = {}
+    for start in ("zero", "table"):
+        s = tribo.CouplingSettings(cycles=1, warmup_cycles=5, samples_per_cycle=10, initial=start)
+        out[start] = tribo.coupled_iteration(p, s)
+        assert out[start].converged
+    a, b = out["zero"], out["table"]
+    assert a.iterations[0]["d_mu"] == pytest.approx(1.0)  # from mu = 0
+    on = a.dynamics.in_mesh & (a.dynamics.F > 0)
+    assert np.max(np.abs(a.ehl.mu[on] - b.ehl.mu[on])) < 2e-3 * np.max(b.ehl.mu[on])
+    assert np.max(np.abs(a.dynamics.F_mesh - b.dynamics.F_mesh)) < 2e-3 * np.max(b.dynamics.F_mesh)
