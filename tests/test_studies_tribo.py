@@ -77,7 +77,10 @@ def test_resume_and_replot(result):
     assert s2["points"]["resonance"]["findings"] == s["points"]["resonance"]["findings"]
 
 
-def test_bad_option_one_line_error(capsys):
-    assert main(["study", "tribo-dynamics", "--set", "z_pinion=3", *ARGS]) == 2
+@pytest.mark.parametrize("bad, word", [(["--set", "z_pinion=3"], "z_pinion"), (["--tol", "2"], "tol"),
+                                       (["--speeds", "-5"], "--speeds"), (["--samples-per-cycle", "2"],
+                                                                           "samples_per_cycle")])
+def test_bad_option_one_line_error(capsys, tmp_path, bad, word):
+    assert main(["study", "tribo-dynamics", "--out", str(tmp_path), *ARGS, *bad]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "z_pinion" in err[0]
+    assert len(err) == 1 and word in err[0]

@@ -79,6 +79,16 @@ def config(args) -> dict:
     p = _params(ov)
     w_res = resonance_speed(p)
     speeds = args.speeds or [round(f * w_res, 1) for f in (QUICK_SWEEP_FACTORS if q else SWEEP_FACTORS)]
+    from ..parameters import ParameterError
+    from ..tribo import CouplingSettings
+    bad = [w for w in speeds if not (w > 0 and math.isfinite(w))]
+    if bad:
+        raise ParameterError(f"option --speeds: {bad[0]!r} is invalid: expected pinion speeds > 0 rad/s")
+    for c in (args.cycles, args.sweep_cycles):
+        if c is not None and not c > 0:
+            raise ParameterError(f"option --cycles/--sweep-cycles = {c!r} is invalid: expected > 0 mesh cycles")
+    CouplingSettings(cycles=args.cycles or 1.0, warmup_cycles=float(args.warmup_cycles),
+                     samples_per_cycle=args.samples_per_cycle or 20, tol=float(args.tol)).check()
     return dict(case=CASE, overrides=ov, quick=q, w_operating=float(p["w_pinion_start"]),
                 w_resonance=float(round(w_res, 1)), speeds=speeds,
                 cycles=args.cycles or (2.0 if q else 10.0),
