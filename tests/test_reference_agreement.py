@@ -56,6 +56,7 @@ RHS_CONFIGS = [
     ("helical_stickslip", dict(friction_model="xu", backlash=20e-6)),
     ("helical_stickslip", dict(friction_model="mixed", te_model="profile_random", te_amplitude=5e-6)),
     ("helical_hshl", dict()),  # potential_energy, xu, sine
+    ("helical_hshl", dict(friction_model="ehl", backlash=10e-6)),  # the steady-EHL mu table
     ("herringbone_marine", dict()),  # fourier stiffness, fourier TE, backlash
     ("herringbone_accel", dict(backlash=10e-6)),  # speed PI drive, profile_random, xu
     # general topologies: tilting bodies (12 DOF), herringbone halves on their own bodies (24 DOF),
@@ -166,6 +167,9 @@ RUNS = [
     ("te_profile_random", "helical_stickslip", dict(te_model="profile_random", te_amplitude=3e-6), 3e-3,
      1e-3, 3e-3),
     ("stiffness_potential_energy", "helical_hshl", dict(), 1e-3, 5e-5, 2e-4),
+    # the table is linear in its SR coordinate between nodes: mu has kinks along SR that RK4 steps
+    # over (not located); x_pinion, moved by friction only, agrees to 1.7e-4 of its rms
+    ("friction_ehl", "helical_hshl", dict(friction_model="ehl"), 1e-3, 3e-4, 2e-4),
     ("stiffness_fourier_herringbone", "herringbone_marine", dict(), 3e-3, 5e-5, 2e-4),
     # at 40 steps per period: the speed-PI drive starts saturated here (set-point 0, speed 100 rad/s)
     # and the kink of its torque limit is not located, so this case converges at first order
