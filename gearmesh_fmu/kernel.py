@@ -53,7 +53,8 @@ from ._jit import njit
 from .drives import DRIVE_FLANGE, EXT_FLANGE_IN, EXT_FLANGE_OUT, flange_shaft, load_torque, pi_drive, ramp
 from .excitation import te_value
 from .friction import (FAST, FP_B, FP_E_2PI, FP_LG_NU0, FP_MU_CAP, FP_SIGN_EPS, FP_VE_FLOOR, FP_XU_CONST,
-                       contact_mu, contact_mu_point, friction_direction, xu_mu_scalar)
+                       LAW_PRESCRIBED, contact_mu, contact_mu_point, friction_direction, prescribed_slot,
+                       xu_mu_scalar)
 from .stiffness import fourier_k, table_k
 
 # ---- state layout: y = [theta_ref, phi (n), v (n), extras]
@@ -385,6 +386,11 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, s
     xb2 = fp[FP_B + 1]; xb3 = fp[FP_B + 2]; xb4 = fp[FP_B + 3]; xb5 = fp[FP_B + 4]; xb6 = fp[FP_B + 5]
     xb8 = fp[FP_B + 7]; xcap = fp[FP_MU_CAP]
     seps = fp[FP_SIGN_EPS]
+    # prescribed mu per contact (law 5, the coupled tribo-dynamic iteration): the row of t in the
+    # time table, once per evaluation; pfr = 0 exactly at a node time
+    pv0 = 0; pnc = 0; pfr = 0.0
+    if law == LAW_PRESCRIBED:
+        pv0, pnc, pfr = prescribed_slot(t, fp)
     # sine/fourier TE is the same for every contact of a helix: evaluate it once per half
     e_h0 = 0.0; de_h0 = 0.0; e_h1 = 0.0; de_h1 = 0.0
     if te == 1 or te == 2:
@@ -480,7 +486,12 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, s
             vs = nu * (gU0 + a * gU1 + b * (gU2 + b * gU3))
             ve = 0.5 * (gW0 + a * gW1 + b * gW2)
             aF = abs(F)
-            if not par:
+            if law == LAW_PRESCRIBED:
+                mu = fp[pv0 + c]
+                if pfr != 0.0:
+                    mu += pfr * (fp[pv0 + pnc + c] - mu)
+                lam = 0.0
+            elif not par:
                 mu, lam = contact_mu_point(law, aF, cs[c, CS_FRAC], cs[c, CS_XI], gcur[g, GV_SC, 0], gcur[g, GV_SC, 1],
                                            gcur[g, GV_SC, 2], gcur[g, GV_SC, 3], vs, ve, fp)
             elif law == 2:  # xu: scalar call on the hot path (same function as contact_mu uses)

@@ -215,11 +215,13 @@ def build_model(p: dict[str, Any]) -> Model:
         if (p["stick_slip"] and p["mu_static"] > 0 and p["friction_model"] != "none") else 0
     ip[K.IP_DRIVE] = DRIVE_CODES[p["drive_mode"]]
     ip[K.IP_LOAD] = 1
-    # frozen sliding direction with located reversals where mu jumps at v_s = 0 (constant, mixed);
-    # xu is continuous through v_s = 0 (mu ~ |SR|^b3), so its reversals are only located when a
-    # stick onset is plausible (kernel.evaluate, event functions)
-    # (a regularised direction, friction_sign_width > 0, is continuous through v_s = 0 for every law)
-    ip[K.IP_FREEZE] = 1 if (p["friction_model"] in ("constant", "mixed") and p["friction_sign_width"] == 0.0) else 0
+    # frozen sliding direction with located reversals where mu jumps at v_s = 0 (constant, mixed,
+    # ehl: mu_bd x the asperity load share at v_s = 0); xu is continuous through v_s = 0
+    # (mu ~ |SR|^b3), so its reversals are only located when a stick onset is plausible
+    # (kernel.evaluate, event functions); a regularised direction, friction_sign_width > 0, is
+    # continuous through v_s = 0 for every law
+    ip[K.IP_FREEZE] = 1 if (p["friction_model"] in ("constant", "mixed", "ehl")
+                            and p["friction_sign_width"] == 0.0) else 0
     ip[K.IP_TEGRID] = int(p["te_grid"])
     ip[K.IP_NDOF] = n
     ip[K.IP_IREF] = st.iref
@@ -243,7 +245,7 @@ def build_model(p: dict[str, Any]) -> Model:
         setr(name, v)
 
     fpin, fgear = random_fields(p, nh, P, N)
-    model = _pack(p, geo, st, ip, rp, cs, ci, friction_params(p), fourier_coeffs(p), pet, te_coeffs(p), fpin,
+    model = _pack(p, geo, st, ip, rp, cs, ci, friction_params(p, geo), fourier_coeffs(p), pet, te_coeffs(p), fpin,
                   fgear, evph, stag, gtab, ginfo, gsig)
     model.iso = iso
     _mesh_damping(model)
