@@ -965,6 +965,15 @@ def _transient_step(prev: EhlSolution, dt, w, R, ue, sr, ep, n, x_range):
                    history=hist), s
 
 
+def _safe_step(prev, dt, w, R, ue, sr, ep, n, x_range):
+    """One transient step, or None when its Newton iteration met a singular Jacobian (a contact
+    that unloads or reloads within a step at a resonance); the caller retries or restarts."""
+    try:
+        return _transient_step(prev, dt, w, R, ue, sr, ep, n, x_range)[0]
+    except np.linalg.LinAlgError:
+        return None
+
+
 def solve_transient(t, w, ue, sr, R, ep: np.ndarray | None = None, *, n: int | None = None,
                     substeps: int = 1) -> TransientResult:
     """Transient line-contact EHL along one contact's history: arrays (or scalars, for R etc.)
@@ -1012,17 +1021,21 @@ def solve_transient(t, w, ue, sr, R, ep: np.ndarray | None = None, *, n: int | N
                 wk = w[k - 1] + f * (w[k] - w[k - 1])
                 uk = ue[k - 1] + f * (ue[k] - ue[k - 1])
                 Rk = R[k - 1] + f * (R[k] - R[k - 1])
-                sol, _ = _transient_step(prev, dt, wk, Rk, uk, sr[k], ep, n, x_range)
-                if not sol.converged:  # retry with four smaller steps
+                sol = _safe_step(prev, dt, wk, Rk, uk, sr[k], ep, n, x_range)
+                if sol is None or not sol.converged:  # retry with four smaller steps
                     p2 = prev
                     for q in range(1, 5):
                         fq = (j - 1 + q / 4.0) / substeps
-                        sol, _ = _transient_step(p2, dt / 4.0, w[k - 1] + fq * (w[k] - w[k - 1]),
-                                                 R[k - 1] + fq * (R[k] - R[k - 1]),
-                                                 ue[k - 1] + fq * (ue[k] - ue[k - 1]), sr[k], ep, n, x_range)
+                        sol = _safe_step(p2, dt / 4.0, w[k - 1] + fq * (w[k] - w[k - 1]),
+                                         R[k - 1] + fq * (R[k] - R[k - 1]),
+                                         ue[k - 1] + fq * (ue[k] - ue[k - 1]), sr[k], ep, n, x_range)
+                        if sol is None:
+                            break
                         p2 = sol
+                if sol is None:
+                    break
                 prev = sol
-            if not sol.converged:  # give up on the history at this sample: restart steady
+            if sol is None or not sol.converged:  # give up on the history at this sample: restart steady
                 st = solve_steady(w[k], R[k], ue[k], sr[k], ep, n=n, x_range=x_range)
                 st.converged = False
                 sol = st
@@ -1336,6 +1349,71 @@ def ehl_table_mu(w, R, vs, Ve, ax, tab):
     else:
         mf = math.exp(l0 + fs * (l1 - l0))
     return math.exp(asp) + mf, lam
+
+
+@njit(cache=True, inline="always")
+def ehl_table_mu_flat(w, R, vs, Ve, fp, off):
+    """:func:`ehl_table_mu` with the table packed in one flat float array (the kernel's layout,
+    ``pack_table``): ``fp[off:off + N_AX]`` the axis vector ``ax``, then ``tab`` in C order.  The same
+    arithmetic as :func:`ehl_table_mu` (the tests compare the two); written out rather than shared
+    because the kernel calls it per contact with scalars and one array (no views)."""
+    if w <= 0.0 or R <= 0.0:
+        return 0.0, 0.0
+    ve = abs(Ve)
+    if ve < fp[off + AX_VE_FLOOR]:
+        ve = fp[off + AX_VE_FLOOR]
+    sr = abs(vs) / ve
+    if sr > fp[off + AX_SR_MAX]:
+        sr = fp[off + AX_SR_MAX]
+    ns = int(fp[off + AX_NS])
+    nw = int(fp[off + AX_NW])
+    nu = int(fp[off + AX_NU])
+    nr = int(fp[off + AX_NR])
+    i, fw = _axis(math.log(w), fp[off + AX_LW0], fp[off + AX_DLW], nw)
+    j, fu = _axis(math.log(ve), fp[off + AX_LU0], fp[off + AX_DLU], nu)
+    k, fr = _axis(math.log(R), fp[off + AX_LR0], fp[off + AX_DLR], nr)
+    tt = math.asinh(sr / fp[off + AX_S0]) * fp[off + AX_TSCALE]
+    q, fs = _axis(tt, 0.0, 1.0 / (ns - 1), ns)
+    aw = _cr_weights(fw, i, nw)
+    au = _cr_weights(fu, j, nu)
+    ar = _cr_weights(fr, k, nr)
+    nrow = ns + 1
+    base = off + N_AX
+    asp = 0.0
+    lam = 0.0
+    l0 = 0.0
+    l1 = 0.0
+    for a in range(4):
+        ca = aw[a]
+        if ca == 0.0:
+            continue
+        ia = i - 1 + a
+        for b in range(4):
+            cb = ca * au[b]
+            if cb == 0.0:
+                continue
+            jb = j - 1 + b
+            for c in range(4):
+                cc = cb * ar[c]
+                if cc == 0.0:
+                    continue
+                row = base + ((ia * nu + jb) * nr + (k - 1 + c)) * nrow
+                asp += cc * fp[row + TB_ASP]
+                lam += cc * fp[row + TB_LAM]
+                if q >= 1:
+                    l0 += cc * fp[row + TB_LMU + q]
+                l1 += cc * fp[row + TB_LMU + q + 1]
+    if q == 0:
+        sr1 = fp[off + AX_S0] * math.sinh(1.0 / ((ns - 1) * fp[off + AX_TSCALE]))
+        mf = math.exp(l1) * sr / sr1
+    else:
+        mf = math.exp(l0 + fs * (l1 - l0))
+    return math.exp(asp) + mf, lam
+
+
+def pack_table(T: "EhlTable") -> np.ndarray:
+    """The flat array read by :func:`ehl_table_mu_flat` at offset 0: ``ax`` then ``tab`` (C order)."""
+    return np.concatenate([np.asarray(T.ax, dtype=float), np.ascontiguousarray(T.tab, dtype=float).ravel()])
 
 
 # --------------------------------------------------------------------------- one contact, plots

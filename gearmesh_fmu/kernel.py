@@ -52,8 +52,9 @@ import numpy as np
 from ._jit import njit
 from .drives import DRIVE_FLANGE, EXT_FLANGE_IN, EXT_FLANGE_OUT, flange_shaft, load_torque, pi_drive, ramp
 from .excitation import te_value
-from .friction import (FAST, FP_B, FP_E_2PI, FP_LG_NU0, FP_MU_CAP, FP_VE_FLOOR, FP_XU_CONST, contact_mu,
-                       contact_mu_point, xu_mu_scalar)
+from .friction import (FAST, FP_B, FP_E_2PI, FP_LG_NU0, FP_MU_CAP, FP_SIGN_EPS, FP_VE_FLOOR, FP_XU_CONST,
+                       LAW_PRESCRIBED, contact_mu, contact_mu_point, friction_direction, prescribed_slot,
+                       xu_mu_scalar)
 from .stiffness import fourier_k, table_k
 
 # ---- state layout: y = [theta_ref, phi (n), v (n), extras]
@@ -370,6 +371,10 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, s
     Pf = 0.0
     freeze = ip[IP_FREEZE]
     watch = freeze != 0 or ip[IP_STICK] != 0
+    # stick_model pair_crossing (IP_STICK 2): no constraint; the reversals of each tooth pair's
+    # reference slice (the middle one) are located and counted (apply_state_events)
+    pcross = ip[IP_STICK] == 2
+    nref = ip[IP_N] // 2
     vtol = rp[RP_V_TOL]
     # per-evaluation constants (scalars, so that the per-contact code below touches no extra arrays)
     tau_base = rb1 * th1 / pbt + rp[RP_TAU0]
@@ -380,12 +385,21 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, s
     xv0 = fp[FP_VE_FLOOR]; xe = fp[FP_E_2PI]; xl = fp[FP_LG_NU0]; xc = fp[FP_XU_CONST]
     xb2 = fp[FP_B + 1]; xb3 = fp[FP_B + 2]; xb4 = fp[FP_B + 3]; xb5 = fp[FP_B + 4]; xb6 = fp[FP_B + 5]
     xb8 = fp[FP_B + 7]; xcap = fp[FP_MU_CAP]
+    seps = fp[FP_SIGN_EPS]
+    # prescribed mu per contact (law 5, the coupled tribo-dynamic iteration): the row of t in the
+    # time table, once per evaluation; pfr = 0 exactly at a node time
+    pv0 = 0; pnc = 0; pfr = 0.0
+    if law == LAW_PRESCRIBED:
+        pv0, pnc, pfr = prescribed_slot(t, fp)
     # sine/fourier TE is the same for every contact of a helix: evaluate it once per half
     e_h0 = 0.0; de_h0 = 0.0; e_h1 = 0.0; de_h1 = 0.0
     if te == 1 or te == 2:
         e_h0, de_h0 = te_value(te, tau_base + rp[RP_STAG0], 0, 0.0, 0, 0, tec, fpin, fgear, tegrid)
         if ip[IP_NHALF] > 1:
             e_h1, de_h1 = te_value(te, tau_base + rp[RP_STAG0 + 1], 0, 0.0, 1, 0, tec, fpin, fgear, tegrid)
+    pstag = BIG  # (slot, stagger) of the last contact whose tooth-pair phase was computed
+    pslot = -1
+    tau = 0.0; umod = 0.0; pair = 0
     for g in range(ginfo.shape[0]):
         # the group's projections as scalars for its contacts, and its force sums
         gP0 = gw[g, GW_P0]; gP1 = gw[g, GW_P1]; gP2 = gw[g, GW_P2]
@@ -401,13 +415,19 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, s
                         cw[c, col] = 0.0
                 cw[c, CW_G0] = BIG; cw[c, CW_G1] = BIG; cw[c, CW_G2] = BIG
                 continue
-            # contact position (same arithmetic as contact_s)
-            tau = tau_base + cs[c, CS_STAG]
-            u = tau + ci[c, CI_SLOT]
-            mflo = math.floor(u / Pslots)
-            umod = u - mflo * Pslots
+            # contact position (same arithmetic as contact_s); the tooth pair's phase is shared by
+            # the slices of one slot and half (stored one after the other): computed once for them
+            stg = cs[c, CS_STAG]
+            slot = ci[c, CI_SLOT]
+            if stg != pstag or slot != pslot:
+                pstag = stg
+                pslot = slot
+                tau = tau_base + stg
+                u = tau + slot
+                mflo = math.floor(u / Pslots)
+                umod = u - mflo * Pslots
+                pair = int(mflo) * Pslots - slot
             s = umod * pbt - cs[c, CS_WSHIFT]
-            pair = int(mflo) * Pslots - ci[c, CI_SLOT]
             b = cs[c, CS_B]
             if par:
                 a = s
@@ -466,7 +486,12 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, s
             vs = nu * (gU0 + a * gU1 + b * (gU2 + b * gU3))
             ve = 0.5 * (gW0 + a * gW1 + b * gW2)
             aF = abs(F)
-            if not par:
+            if law == LAW_PRESCRIBED:
+                mu = fp[pv0 + c]
+                if pfr != 0.0:
+                    mu += pfr * (fp[pv0 + pnc + c] - mu)
+                lam = 0.0
+            elif not par:
                 mu, lam = contact_mu_point(law, aF, cs[c, CS_FRAC], cs[c, CS_XI], gcur[g, GV_SC, 0], gcur[g, GV_SC, 1],
                                            gcur[g, GV_SC, 2], gcur[g, GV_SC, 3], vs, ve, fp)
             elif law == 2:  # xu: scalar call on the hot path (same function as contact_mu uses)
@@ -495,14 +520,16 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, s
                 if freeze != 0:
                     d = mf[c, MF_SDIR]
                 else:
-                    d = 1.0 if vs > 0.0 else (-1.0 if vs < 0.0 else 0.0)
+                    d = friction_direction(vs, seps)  # sgn(vs), or tanh(vs/eps) (friction_sign_width)
                 f1 = -d * mu * aF
                 pw = f1 * vs
                 Pf -= pw
                 if watch:
                     gv = vs * mf[c, MF_SDIR] + vtol
+                    if pcross and freeze == 0 and ci[c, CI_SLICE] != nref:
+                        gv = BIG
                     cw[c, CW_G1] = gv
-                    if gv < 0.0 and freeze == 0:
+                    if gv < 0.0 and freeze == 0 and not pcross:
                         idx[nc - 1 - npend] = c
                         npend += 1
             cw[c, CW_F] = F; cw[c, CW_F1] = f1; cw[c, CW_MU] = mu; cw[c, CW_VS] = vs
@@ -769,10 +796,20 @@ def kinematic_mode_changes(theta_mode, ip, rp, cs, ci, mi):
     Pslots = ip[IP_P]
     pbt = rp[RP_P_BT]
     ga = rp[RP_G_ALPHA]
+    pstag = BIG
+    pslot = -1
+    base = 0.0
     for c in range(cs.shape[0]):
-        # same arithmetic as contact_s, written out (a call per contact costs more than the check)
-        u = tau_base + cs[c, CS_STAG] + ci[c, CI_SLOT]
-        s = (u - math.floor(u / Pslots) * Pslots) * pbt - cs[c, CS_WSHIFT]
+        # same arithmetic as contact_s, written out (a call per contact costs more than the check);
+        # the slot's phase once for its slices
+        stg = cs[c, CS_STAG]
+        slot = ci[c, CI_SLOT]
+        if stg != pstag or slot != pslot:
+            pstag = stg
+            pslot = slot
+            u = tau_base + stg + slot
+            base = (u - math.floor(u / Pslots) * Pslots) * pbt
+        s = base - cs[c, CS_WSHIFT]
         act = 1 if (s >= 0.0 and s <= ga) else 0
         if act != mi[c, MI_ACTIVE]:
             return True
@@ -783,13 +820,26 @@ def kinematic_mode_changes(theta_mode, ip, rp, cs, ci, mi):
 def apply_kinematic_mode(t, y, theta_mode, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs, dy, st, have_eval):
     """Set the in-mesh flags for the coming step (evaluated at theta_mode, inside the step) and
     account for the elastic energy that entering/leaving slices bring or take (W_switch).
-    Returns True if the mode changed (W and dy then hold an evaluation in the new mode)."""
-    nc = cs.shape[0]
+    Returns True if the mode changed (W and dy then hold an evaluation in the new mode).
+    (advance runs the same sequence with its own calls: this one has 32 arguments.)"""
     if not kinematic_mode_changes(theta_mode, ip, rp, cs, ci, mi):
         return False
     if not have_eval:
         evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
     e_before = mesh_energy(cw)
+    switch_kinematic_mode(t, y, theta_mode, ip, rp, cs, ci, tec, fpin, fgear, gtab, ginfo, gsig, mi, mf, gcur, gw, st)
+    evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
+    st[ST_WSWITCH] += e_before - mesh_energy(cw)
+    st[ST_NKIN] += 1.0
+    return True
+
+
+@njit(cache=True)
+def switch_kinematic_mode(t, y, theta_mode, ip, rp, cs, ci, tec, fpin, fgear, gtab, ginfo, gsig, mi, mf, gcur, gw, st):
+    """The mode change of apply_kinematic_mode: contacts leaving the mesh at theta_mode end their
+    stick and drop out; entering ones get their flank and sliding direction from the deflection
+    and sliding speed at the current state (y)."""
+    nc = cs.shape[0]
     nnew = 0
     for c in range(nc):
         s, umod, pair, tau = contact_s(theta_mode, rp, ip, cs, ci, c)
@@ -827,10 +877,6 @@ def apply_kinematic_mode(t, y, theta_mode, ip, rp, cs, ci, fp, ktab, tec, fpin, 
                     mi[c, MI_FLANK] = 0 if B2 > 0.0 else 1
                 v = cs[c, CS_NU] * (gw[g, GW_U0] + a * gw[g, GW_U1] + b * (gw[g, GW_U2] + b * gw[g, GW_U3]))
                 mf[c, MF_SDIR] = 1.0 if v >= 0.0 else -1.0
-    evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
-    st[ST_WSWITCH] += e_before - mesh_energy(cw)
-    st[ST_NKIN] += 1.0
-    return True
 
 
 @njit(cache=True)
@@ -934,7 +980,7 @@ def settle_stuck(t, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, s
 def initial_stick(t, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs, dy, st):
     """At the start of a run: contacts loaded with |v_s| <= v_tol (e.g. a start from rest) are
     tested for stick at once (they have no zero crossing to detect)."""
-    if ip[IP_STICK] == 0:
+    if ip[IP_STICK] != 1:
         return
     evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
     for c in range(cs.shape[0]):
@@ -985,13 +1031,22 @@ def apply_state_events(t, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, d
                 mf[c, MF_SDIR] = -1.0 if f > 0.0 else 1.0
             elif G[c, 1] < 0.0:  # sliding speed reversed
                 any_ev = True
-                if ip[IP_STICK] != 0 and cw[c, CW_F] != 0.0 and rp[RP_MU_S] > 0.0:
+                if ip[IP_STICK] == 1 and cw[c, CW_F] != 0.0 and rp[RP_MU_S] > 0.0:
                     mi[c, MI_STUCK] = 1  # tentatively stuck; checked below
                     mf[c, MF_T0] = t
                     mf[c, MF_SDIR] = -mf[c, MF_SDIR]
                     st[ST_EVENTS] += 1.0
                 else:
                     mf[c, MF_SDIR] = -mf[c, MF_SDIR]
+                    if ip[IP_STICK] == 2 and ci[c, CI_SLICE] == ip[IP_N] // 2 and cw[c, CW_F] != 0.0:
+                        # pair_crossing: the pair's sliding speed crossed zero; a stick event when
+                        # the total friction force (the pinion's x force) is within mu_s x the total
+                        # mesh force
+                        Ftot = 0.0
+                        for cc in range(nc):
+                            Ftot += cw[cc, CW_F]
+                        if abs(aux[AX_SF]) <= rp[RP_MU_S] * abs(Ftot):
+                            st[ST_EVENTS] += 1.0
         settle_stuck(t, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs, dy, st)
         if not any_ev:
             break
@@ -1115,7 +1170,15 @@ def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evp
         if dk < h:
             h = dk
         theta_mode = y[0] + 0.5 * h * y[iw] + 0.125 * alpha * h * h
-        if kinematic_mode_changes(theta_mode, ip, rp, cs, ci, mi) and apply_kinematic_mode(t, y, theta_mode, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs, k1, st, have):
+        if kinematic_mode_changes(theta_mode, ip, rp, cs, ci, mi):
+            # apply_kinematic_mode, written out (calls of <= 30 arguments, see MODEL_ARRAYS)
+            if not have:
+                evaluate(t, y, k1, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
+            e_before = mesh_energy(cw)
+            switch_kinematic_mode(t, y, theta_mode, ip, rp, cs, ci, tec, fpin, fgear, gtab, ginfo, gsig, mi, mf, gcur, gw, st)
+            evaluate(t, y, k1, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
+            st[ST_WSWITCH] += e_before - mesh_energy(cw)
+            st[ST_NKIN] += 1.0
             have = True
         if not have:
             evaluate(t, y, k1, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)

@@ -15,7 +15,7 @@ def quick(tmp_path_factory):
     out = tmp_path_factory.mktemp("sweep")
     args = runner.default_args(out=str(out), quick=True, no_progress=True, workers=2)
     for k, v in dict(omega_min=None, omega_max=None, omega_step=None, transient_periods=None,
-                     record_periods=None, samples_per_period=64, friction="xu", set=[]).items():
+                     record_periods=None, samples_per_period=64, friction="xu", set=[], mirror=True).items():
         setattr(args, k, v)
     return out, sw.run(args)
 
@@ -80,6 +80,46 @@ def test_hysteresis_band_recomputed_from_the_saved_curves(quick):
             assert h["jump_down_sweep_omega"] == pytest.approx(down)
         if up is not None and down is not None:
             assert h["band"] == pytest.approx(up - down, abs=1e-12)
+
+
+def test_findings_recomputed_from_the_saved_curves(quick):
+    """The findings list (our damping reading and the source study's, c = xi sqrt(k m)) from the
+    saved chains: bands by the independent loop above, friction ratios by hand."""
+    out, s = quick
+    fr = s["friction_model_with_friction"]
+    F = s["findings"]
+    assert all(set(f) == {"seed", "finding", "model", "value", "reproduced", "why"} for f in F)
+    jumps = [f for f in F if f["finding"].startswith("primary resonance")]
+    assert [f["model"]["damping_convention"] for f in jumps] == ["two_xi", "xi"]
+    for f, prefix in zip(jumps, ("", "mirror_")):
+        ref = _hysteresis(_chain(out, prefix + "none_up"), _chain(out, prefix + "none_down"), s["jump_fraction"],
+                          s["differ_fraction"])
+        if ref is None:
+            assert f["value"]["band"] is None and f["reproduced"] is False
+        else:
+            up, down = ref
+            assert f["value"]["jump_up"] == pytest.approx(up) and f["value"]["band"] == pytest.approx(up - down)
+            assert f["reproduced"] == (abs(up - 0.89) <= 0.03)
+    # the source study's reading reproduces the jump and the band (measured 0.8825 / 0.05)
+    assert jumps[1]["reproduced"] is True and 0.03 <= jumps[1]["value"]["band"] <= 0.065
+    # amplitude reduction by friction in the low band: mean ratio over the up sweep, by hand
+    low = [f for f in F if "low" in f["finding"]][0]
+    a = {r["omega"]: r["Delta_pp"] for r in _chain(out, "none_up")}
+    b = {r["omega"]: r["Delta_pp"] for r in _chain(out, f"{fr}_up")}
+    ratio = np.mean([b[o] / a[o] for o in a if o < 0.89])
+    assert low["value"]["mean_ratio_friction_over_none"] == pytest.approx(ratio, rel=1e-9)
+    assert low["reproduced"] == (ratio < 0.95)
+    assert (out / "mirror_flank.png").exists()
+
+
+def test_default_grid_resolves_the_flank():
+    args = runner.default_args(quick=False)
+    cfg = sw.config(args)
+    g = np.array(cfg["omegas"])
+    fl = g[(g >= 0.8 - 1e-9) & (g <= 0.96 + 1e-9)]
+    assert np.max(np.diff(fl)) <= 0.005 + 1e-12 and fl[0] == pytest.approx(0.8) and fl[-1] == pytest.approx(0.96)
+    assert np.max(np.diff(g)) == pytest.approx(0.02) and g[0] == pytest.approx(0.3) and g[-1] == pytest.approx(2.0)
+    assert cfg["mirror_omegas"][0] == pytest.approx(0.8) and len(cfg["mirror_omegas"]) == 33
 
 
 def test_sweeps_are_sequential_up_and_down(quick):
@@ -201,38 +241,9 @@ def test_contact_deflection_of_a_tilted_24dof_pinion():
     assert df["contact_min"].min() < df["halves"].min() - 0.1 * alpha * g.b  # the edge lies below the mid-face value
 
 
-def test_findings_from_hand_made_results():
-    """findings(): each statement's verdict from hand-made hysteresis / state / friction numbers."""
-    iv = [{"state": "no_impact", "from": 0.3, "to": 0.88}, {"state": "single_sided_impact", "from": 0.9, "to": 2.0}]
-    stp = {"omega": 0.93, "from_omega": 0.92, "to_omega": 0.94, "size": 0.16, "direction": "up", "spans_missing": False}
-    chains = {f"{f}_{d}": {"largest_step": stp, "state_intervals": list(iv)} for f in ("none", "xu") for d in ("up", "down")}
-    no = {"hysteresis": False, "band": None, "band_text": "none", "jump_up_sweep_omega": None}
-    fe = {"low (Omega < 0.89)": {"up": {"mean_ratio": 0.90}, "down": {"mean_ratio": 0.96}},
-          "resonance (0.95-1.23)": {"up": {"mean_ratio": 0.99}, "down": {"mean_ratio": 0.99}},
-          "high (1.42-2.0)": {"up": {"mean_ratio": 0.80}, "down": {"mean_ratio": 0.85}}}
-    om = np.round(np.arange(0.3, 2.0 + 1e-9, 0.02), 10)
-    f = {x["statement"]: x["reproduced"] for x in sw.findings({"none": no, "xu": no}, chains, fe, "xu", om)}
-    assert f["primary resonance with a jump and hysteresis (without friction)"] is False
-    assert f["friction shifts the jump-up frequency higher (about 0.89 -> 0.94)"] is False
-    assert f["friction reduces the amplitude significantly in the low-frequency band"] is False  # 0.96 > 0.95
-    assert f["friction reduces the amplitude significantly in the high-frequency band"] is True
-    assert f["friction does not change the sequence of contact states"] is True
-    yes0 = {"hysteresis": True, "band": 0.06, "band_text": "0.06", "jump_up_sweep_omega": 0.89,
-            "jump_up_sweep_text": "0.89", "jump_down_sweep_text": "0.83"}
-    yes1 = dict(yes0, jump_up_sweep_omega=0.94, jump_up_sweep_text="0.94")
-    chains["xu_down"]["state_intervals"] = iv[:1] + [dict(iv[1], state="double_sided_impact")]
-    f = {x["statement"]: x["reproduced"] for x in sw.findings({"none": yes0, "xu": yes1}, chains, fe, "xu", om)}
-    assert f["primary resonance with a jump and hysteresis (with xu friction)"] is True
-    assert f["friction shifts the jump-up frequency higher (about 0.89 -> 0.94)"] is True
-    assert f["friction does not change the sequence of contact states"] is False
-    yes1["jump_up_sweep_omega"] = 0.90  # less than one grid step (0.02) higher: not a shift
-    f = {x["statement"]: x["reproduced"] for x in sw.findings({"none": yes0, "xu": yes1}, chains, fe, "xu", om)}
-    assert f["friction shifts the jump-up frequency higher (about 0.89 -> 0.94)"] is False
-
-
-def test_sweep_24dof_findings_and_states_from_the_csv(tmp_path):
-    """--dofs 24, summary.json: the friction finding of the low band and every point's contact
-    state recomputed from sweep.csv (independent of findings() / classify())."""
+def test_sweep_24dof_friction_and_states_from_the_csv(tmp_path):
+    """--dofs 24, summary.json: the friction effect of the low band and every point's contact
+    state recomputed from sweep.csv (independent of _friction_effect() / classify())."""
     out = tmp_path / "sweep24f"
     args = runner.default_args(out=str(out), quick=True, no_progress=True, workers=2)
     for k, v in dict(omega_min=0.3, omega_max=0.4, omega_step=0.1, transient_periods=20, record_periods=10,
@@ -240,15 +251,11 @@ def test_sweep_24dof_findings_and_states_from_the_csv(tmp_path):
         setattr(args, k, v)
     s = sw.run(args)
     rows = runner.read_csv(out / "sweep.csv")
-    ratios = []
     for d in ("up", "down"):
         a = {round(r["omega"], 8): r["Delta_pp"] for r in rows if r["chain"] == f"none_{d}"}
         b = {round(r["omega"], 8): r["Delta_pp"] for r in rows if r["chain"] == f"constant_{d}"}
-        ratios.append(np.mean([b[o] / a[o] for o in a if o < 0.89]))
-    f = {x["statement"]: x for x in s["findings"]}
-    low = f["friction reduces the amplitude significantly in the low-frequency band"]
-    assert low["reproduced"] == (max(ratios) <= 0.95)
-    assert f"{ratios[0]:.4f}" in low["detail"]
+        ratio = np.mean([b[o] / a[o] for o in a if o < 0.89])
+        assert s["friction_effect"]["low (Omega < 0.89)"][d]["mean_ratio"] == pytest.approx(ratio, rel=1e-12)
     B2 = s["backlash_2B_m"]
     for r in rows:
         dm = r["delta_min_m"]
