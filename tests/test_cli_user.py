@@ -195,7 +195,7 @@ def test_ctrl_c_in_a_study_keeps_the_finished_points(tmp_path):
     assert m, msg[0]
     done, total = int(m.group(1)), int(m.group(2))
     stored = sorted(Path(f).stem for f in glob.glob(str(out / "points" / "*.json")))
-    assert done == len(stored) >= 1 and total == 7
+    assert done == len(stored) >= 1 and total == 10  # 2 comparisons, 5 sweep points, 3 pair_crossing points
     part = json.loads((out / "partial.json").read_text())
     assert part["partial"] is True and sorted(part["done"]) == stored and len(part["missing"]) == total - done
     rows = (out / "partial.csv").read_text().splitlines()
@@ -374,7 +374,12 @@ def test_named_cases_default_to_a_loaded_run_with_a_speed_limit(case):
     else:
         g = build_geometry(p)
     assert p["w_pinion_max"] > 0
-    if p["drive_mode"] == "torque":
+    if p["drive_mode"] == "torque" and p["load_c2"] > 0:
+        # a constant-torque run-up against a quadratic load: its terminal speed (drive torque on the
+        # gear = c2 w2^2) within the limit
+        w2 = ((p["T_drive"] * g.r_b2 / g.r_b1 - p["load_tau0"]) / p["load_c2"]) ** 0.5
+        assert 0 < p["w_pinion_start"] < w2 * g.r_b2 / g.r_b1 <= p["w_pinion_max"]
+    elif p["drive_mode"] == "torque":
         # a balanced load (independent: the torque ratio of the base radii) at a speed within the limit
         assert p["load_tau0"] == pytest.approx(p["T_drive"] * g.r_b2 / g.r_b1, rel=1e-8)
         assert 0 < p["w_pinion_start"] < p["w_pinion_max"]
