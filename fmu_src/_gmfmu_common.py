@@ -37,6 +37,7 @@ import os
 import sys
 import traceback
 import urllib.parse
+import weakref
 from typing import Any, Callable
 
 from pythonfmu import Boolean, Fmi2Slave, Integer, Real, String
@@ -49,6 +50,7 @@ BUNDLE_HASH: str | None = None
 # exit guard
 # ----------------------------------------------------------------------------------------------
 _GUARDED: dict[str, Any] = {}  # .so path -> (CDLL, function) kept alive for the atexit hook
+_GUARDED_DIRS: set[str] = set()  # binaries folders whose wrapper is guarded (no second scan)
 
 
 def _resources_dir(resources: str | None) -> str | None:
@@ -72,6 +74,8 @@ def install_exit_guard(resources: str | None) -> list[str]:
     if res is None:
         return []
     bindir = os.path.join(os.path.dirname(res), "binaries", "linux64")
+    if bindir in _GUARDED_DIRS:  # instantiated before: its wrapper is guarded already
+        return []
     found = []
     try:
         with open("/proc/self/maps") as f:
@@ -99,6 +103,7 @@ def install_exit_guard(resources: str | None) -> list[str]:
         _GUARDED[path] = (lib, fn)
         atexit.register(fn)
         guarded.append(path)
+        _GUARDED_DIRS.add(bindir)
     return guarded
 
 
@@ -190,6 +195,9 @@ def materialize_bundle() -> str | None:
         return None
 
 
+_LOADED_HASH: dict[str, str] = {}  # folder of the imported gearmesh_fmu -> its source hash
+
+
 def check_bundled_package(slave: "GuardedSlave") -> None:
     """Log which gearmesh_fmu copy is in use and warn when it differs from the bundled one."""
     try:
@@ -204,10 +212,13 @@ def check_bundled_package(slave: "GuardedSlave") -> None:
         return
     if BUNDLE_HASH is None:
         return
-    try:
-        h = package_hash(loaded)
-    except OSError:
-        h = "?"
+    h = _LOADED_HASH.get(loaded)
+    if h is None:
+        try:
+            h = package_hash(loaded)
+        except OSError:
+            h = "?"
+        _LOADED_HASH[loaded] = h
     if h != BUNDLE_HASH:
         slave.log(f"gearmesh_fmu already imported in this process from {loaded} (sources {h}) "
                   f"differs from the copy bundled in this FMU ({BUNDLE_HASH}); the loaded one is used",
@@ -301,11 +312,62 @@ def _dedupe_sys_path(resources: str | None) -> None:
 _MATERIALIZED = materialize_bundle()
 
 
-class GuardedSlave(Fmi2Slave):
+# ----------------------------------------------------------------------------------------------
+# one slave class per process (the wrapper re-executes the slave script at every instantiation)
+# ----------------------------------------------------------------------------------------------
+class _SlaveOnce(type(Fmi2Slave)):
+    """Metaclass of :class:`GuardedSlave`: the class statement of a slave runs once per process.
+
+    pythonfmu 0.7.0's ``fmi2Instantiate`` (``findClass`` in PySlaveInstance.cpp) imports the slave
+    module and then *re-executes its whole source* with the module's dict as globals and a fresh
+    dict as locals, to find the slave class among the classes defined there; the instance is made
+    from the module's attribute of that name, i.e. the class of the first import.  Two defects of
+    that routine made every instantiate/free cycle leak (issue 14: GearMesh +46.5 MB, Motor +20 MB
+    per 1000 cycles):
+
+    * it keeps a strong reference to the ``__mro__`` list of every class it inspects
+      (``PySequence_List`` never released), so the class object created by each re-execution --
+      with its methods, closures and ABC caches -- lived for ever;
+    * it releases the module dict once (``Py_DECREF`` of the *borrowed* ``PyModule_GetDict``), which
+      only the leaked classes' methods (each holding the dict as ``__globals__``) kept from
+      reaching zero: stopping the first leak alone frees the module dict after a few dozen cycles.
+
+    So when a class statement runs at the top level of a re-execution (a module frame whose locals
+    are not its globals) and the module already holds the class of that name, this metaclass
+    returns that class instead of making a new one, and takes the one reference to the module dict
+    that the wrapper will drop (once per re-execution).  What the wrapper still leaks per
+    instantiation is its MRO list and two short strings per MRO entry of each class bound at the
+    top level of the script (~1 KB: the scripts therefore bind no class but their slave).
+    """
+
+    def __new__(mcls, name, bases, namespace, **kwargs):
+        frame = sys._getframe(1)
+        try:
+            glb = frame.f_globals
+            reexec = frame.f_code.co_name == "<module>" and frame.f_locals is not glb
+            old = glb.get(name) if reexec else None
+            if (isinstance(old, mcls) and old.__qualname__ == namespace.get("__qualname__")
+                    and old.__module__ == namespace.get("__module__")):
+                cell = namespace.get("__classcell__")  # zero-argument super() in the body
+                if cell is not None:
+                    cell.cell_contents = old
+                loc = frame.f_locals
+                if not loc.get("_gmfmu_reexec_ref"):
+                    ctypes.pythonapi.Py_IncRef(ctypes.py_object(glb))
+                    loc["_gmfmu_reexec_ref"] = True
+                return old
+        finally:
+            del frame
+        return super().__new__(mcls, name, bases, namespace, **kwargs)
+
+
+class GuardedSlave(Fmi2Slave, metaclass=_SlaveOnce):
     """Base class of the gearmesh FMU slaves (abstract: ``do_step`` is defined by subclasses).
 
-    The slave scripts import it *as* ``Fmi2Slave`` (``class Motor(Fmi2Slave):``) because
-    pythonfmu's C++ loader finds the slave class with the regex ``class (\\w+)(Fmi2Slave):``.
+    pythonfmu's C++ loader takes, among the classes bound at the top level of the slave script,
+    the one with ``pythonfmu.Fmi2Slave`` deepest in its MRO.  Instances hold no reference cycle
+    (getters and setters refer to the slave weakly, see :meth:`weak`), so fmi2FreeInstance frees
+    them at once.
     """
 
     #: (start, stop, step) of the DefaultExperiment written by build_fmu.py
@@ -334,8 +396,25 @@ class GuardedSlave(Fmi2Slave):
         self.log(f"[{self.instance_name}] {msg}", Fmi2Status.warning)
 
     # ---------------- registration ----------------
+    def weak(self, fn: Callable) -> Callable:
+        """``fn(slave, *args)`` as a callable of ``*args`` that holds this slave only weakly.
+
+        The variables' getters and setters live in the slave (``self.vars``).  If they held the
+        slave, every instance would be a reference cycle, which the wrapper's release in
+        fmi2FreeInstance does not free: the instance -- with its Simulator's arrays -- would wait
+        for the next full garbage collection, and RSS would climb with instantiate/free cycles
+        (issue 14).  Getters and setters registered here refer to the slave weakly, so it is freed
+        in fmi2FreeInstance.
+        """
+        ref = weakref.ref(self)
+        return lambda *args: fn(ref(), *args)
+
     def _add(self, var, meta: dict[str, Any]) -> None:
+        given_setter = var.setter is not None
         self.register_variable(var)
+        if var.setter is not None and not given_setter:
+            # pythonfmu adds a setter (holding the slave) when an attribute has the variable's name
+            raise TypeError(f"variable {var.name!r}: the attribute of that name must not exist")
         self._meta[var.name] = meta
 
     def add_parameter(self, p, tunable: bool = False) -> None:
@@ -344,14 +423,15 @@ class GuardedSlave(Fmi2Slave):
         setattr(self, name, fmu_start(p))
         self._params[name] = p
 
-        def setter(v, name=name):
-            setattr(self, name, v)
-            self._explicit.add(name)
+        def setter(slave, v, name=name):
+            setattr(slave, name, v)
+            slave._explicit.add(name)
 
+        ref = weakref.ref(self)  # see weak()
         var_kw = dict(causality=_P, description=p.fmu_description() or name,
                       variability=Fmi2Variability.tunable if tunable else Fmi2Variability.fixed,
-                      initial=Fmi2Initial.exact, getter=lambda name=name: getattr(self, name),
-                      setter=setter)
+                      initial=Fmi2Initial.exact, getter=lambda name=name: getattr(ref(), name),
+                      setter=self.weak(setter))
         meta: dict[str, Any] = {}
         if p.kind == "real":
             var = Real(name, **var_kw)
@@ -370,16 +450,23 @@ class GuardedSlave(Fmi2Slave):
 
     def add_input(self, name: str, unit: str, description: str, start: float = 0.0) -> None:
         setattr(self, name, float(start))
+        ref = weakref.ref(self)  # see weak()
         self._add(Real(name, causality=_IN, variability=Fmi2Variability.continuous,
                        description=description,
-                       getter=lambda: getattr(self, name),
-                       setter=lambda v: setattr(self, name, v)),
+                       getter=lambda: getattr(ref(), name),
+                       setter=lambda v: setattr(ref(), name, v)),
                   dict(unit=unit))
 
     def add_output(self, name: str, unit: str, description: str, getter: Callable,
                    depends_on: tuple[str, ...] = (), initial_depends_on: tuple[str, ...] | None = None,
                    kind: str = "real") -> None:
-        """Output with its true dependencies on inputs (step mode / initialisation mode)."""
+        """Output with its true dependencies on inputs (step mode / initialisation mode).
+
+        ``getter(slave)`` returns the value; it is called with the slave (held weakly, see
+        :meth:`weak`), so it must not hold the slave itself (no bound methods, no closures over
+        ``self``).
+        """
+        getter = self.weak(getter)
         if initial_depends_on is None:
             initial_depends_on = depends_on
         if kind == "real":
@@ -394,6 +481,8 @@ class GuardedSlave(Fmi2Slave):
         self._add(var, meta)
 
     def add_calculated(self, name: str, unit: str, description: str, getter: Callable) -> None:
+        """Calculated parameter; ``getter(slave)`` as for :meth:`add_output`."""
+        getter = self.weak(getter)
         self._add(Real(name, causality=_CP, variability=Fmi2Variability.fixed,
                        initial=Fmi2Initial.calculated, description=description, getter=getter),
                   dict(unit=unit, initial_depends_on=()))

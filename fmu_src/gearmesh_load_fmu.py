@@ -11,13 +11,13 @@ try:  # unique per FMU inside the FMU (pythonfmu shares sys.modules between FMUs
 except ImportError:  # running from the source tree
     _common = importlib.import_module("_gmfmu_common")
 
-Fmi2Slave = _common.GuardedSlave  # pythonfmu's loader looks for "class X(Fmi2Slave):"
 guarded = _common.guarded
 
 LOAD_PARAMETERS = ("load_tau0", "load_c1", "load_c2", "load_ramp_time")
 
 
-class Load(Fmi2Slave):
+# the slave is the only class bound at the top level of this script (see _gmfmu_common._SlaveOnce)
+class Load(_common.GuardedSlave):
     author = "gearmesh_fmu"
     description = "Speed-dependent load torque tau0 + c1 w + c2 w|w| with a start ramp"
 
@@ -28,8 +28,8 @@ class Load(Fmi2Slave):
             self.add_parameter(PARAMETERS[name])
         self.add_input("w", "rad/s", "Speed of the load shaft (gear speed)")
         self.add_output("tau", "N.m", "Load torque opposing forward rotation, from w at the same time",
-                        getter=self._tau, depends_on=("w",))
-        self.add_output("P", "W", "Power absorbed by the load, tau w", getter=lambda: self._tau() * self.w,
+                        getter=lambda s: s._tau(), depends_on=("w",))
+        self.add_output("P", "W", "Power absorbed by the load, tau w", getter=lambda s: s._tau() * s.w,
                         depends_on=("w",))
         self._p = None
         self._law = None

@@ -31,9 +31,7 @@ try:  # unique per FMU inside the FMU (pythonfmu shares sys.modules between FMUs
 except ImportError:  # running from the source tree
     _common = importlib.import_module("_gmfmu_common")
 
-Fmi2Slave = _common.GuardedSlave  # pythonfmu's loader looks for "class X(Fmi2Slave):"
 guarded = _common.guarded
-FmuConfigError = _common.FmuConfigError
 
 EXTRA_REGISTRY = ("w_pinion_start", "start_static", "steps_per_period", "h_max")
 
@@ -112,7 +110,8 @@ def _jsonable(v):
     return float(v)
 
 
-class GearMesh(Fmi2Slave):
+# the slave is the only class bound at the top level of this script (see _gmfmu_common._SlaveOnce)
+class GearMesh(_common.GuardedSlave):
     author = "gearmesh_fmu"
     description = ("Tribo-dynamic helical/herringbone gear mesh: time-varying mesh stiffness, EHL "
                    "friction, stick-slip, backlash and transmission-error excitation")
@@ -143,8 +142,10 @@ class GearMesh(Fmi2Slave):
         self._detail_open = False
 
     # ---------------- getters (never raise into the wrapper) ----------------
-    def _getter(self, lib, kind):
-        def get():
+    # functions of the slave, not closures over it (add_output holds the slave weakly)
+    @staticmethod
+    def _getter(lib, kind):
+        def get(self):
             try:
                 if self._dirty:  # after a step: speeds straight from the state, the rest on demand
                     fast = self._fast.get(lib)
@@ -161,8 +162,9 @@ class GearMesh(Fmi2Slave):
                 return 0 if kind == "int" else math.nan
         return get
 
-    def _calc_getter(self, name):
-        def get():
+    @staticmethod
+    def _calc_getter(name):
+        def get(self):
             try:
                 self._refresh_initial()
                 return float(self._calc.get(name, math.nan))
@@ -180,7 +182,7 @@ class GearMesh(Fmi2Slave):
             return resolve(case=fmu["case"] or None, config_file=fmu["config_file"] or None,
                            overrides=overrides), fmu
         except ParameterError as e:
-            raise FmuConfigError(str(e)) from None
+            raise _common.FmuConfigError(str(e)) from None
 
     def _build(self, params):
         from gearmesh_fmu.parameters import ParameterError
@@ -196,14 +198,14 @@ class GearMesh(Fmi2Slave):
                 self._fast = {}
             return sim
         except ParameterError as e:
-            raise FmuConfigError(str(e)) from None
+            raise _common.FmuConfigError(str(e)) from None
         except Exception as e:  # noqa: BLE001
-            raise FmuConfigError(f"cannot build the gear-mesh model: {type(e).__name__}: {e}") from None
+            raise _common.FmuConfigError(f"cannot build the gear-mesh model: {type(e).__name__}: {e}") from None
 
     def _initialize(self):
         bad = self.check_finite_inputs(("tau_drive", "tau_load"))
         if bad:
-            raise FmuConfigError(f"initialisation: {bad}")
+            raise _common.FmuConfigError(f"initialisation: {bad}")
         td, tl = float(self.tau_drive), float(self.tau_load)
         self._sim.initialize(td, tl, self._t_start)
         self._init_inputs = (td, tl)
@@ -251,7 +253,7 @@ class GearMesh(Fmi2Slave):
             if self._sim is None and not self._failed:  # initialisation mode: lazy set-up
                 try:
                     self._setup()
-                except FmuConfigError as e:
+                except _common.FmuConfigError as e:
                     self._failed = str(e)
                     self.log_error(str(e))
             return
@@ -273,7 +275,7 @@ class GearMesh(Fmi2Slave):
             try:
                 self._sim.open_detail(fmu["detail_file"], fmu["detail_dt"])
             except OSError as e:
-                raise FmuConfigError(f"parameter 'detail_file' = {fmu['detail_file']!r} is invalid: "
+                raise _common.FmuConfigError(f"parameter 'detail_file' = {fmu['detail_file']!r} is invalid: "
                                      f"{e}") from None
             self._detail_open = True
         self._initialized = True

@@ -13,9 +13,7 @@ try:  # unique per FMU inside the FMU (pythonfmu shares sys.modules between FMUs
 except ImportError:  # running from the source tree
     _common = importlib.import_module("_gmfmu_common")
 
-Fmi2Slave = _common.GuardedSlave  # pythonfmu's loader looks for "class X(Fmi2Slave):"
 guarded = _common.guarded
-FmuConfigError = _common.FmuConfigError
 
 MODE_CODES = ("speed_pi", "torque_ramp")
 MOTOR_PARAMETERS = ("w_start", "w_end", "t_ramp_start", "t_ramp_end", "kp", "ki", "tau_max",
@@ -27,7 +25,8 @@ def _laws():
     return _common.pure(drives.pi_drive), _common.pure(drives.ramp)
 
 
-class Motor(Fmi2Slave):
+# the slave is the only class bound at the top level of this script (see _gmfmu_common._SlaveOnce)
+class Motor(_common.GuardedSlave):
     author = "gearmesh_fmu"
     description = ("Drive motor: speed-PI control following a set-point ramp (torque limit, "
                    "constant power above w_base) or an open-loop torque ramp")
@@ -42,11 +41,11 @@ class Motor(Fmi2Slave):
             self.add_parameter(PARAMETERS[name])
         self.add_input("w", "rad/s", "Shaft speed driven by the motor (pinion speed)")
         self.add_output("tau", "N.m", "Drive torque on the shaft, computed from w at the same time",
-                        getter=self._tau, depends_on=("w",))
+                        getter=lambda s: s._tau(), depends_on=("w",))
         self.add_output("w_set", "rad/s", "Speed set-point of the ramp at the current time",
-                        getter=self._w_set)
+                        getter=lambda s: s._w_set())
         self.add_output("integ", "rad", "PI integrator state (integral of the speed error)",
-                        getter=lambda: self._integ)
+                        getter=lambda s: s._integ)
         self._integ = 0.0
         self._p = None
         self._pi = self._ramp = None
@@ -73,7 +72,7 @@ class Motor(Fmi2Slave):
         _common.check_bundled_package(self)
         p = self.coerced_parameters()
         if p["t_ramp_end"] < p["t_ramp_start"]:
-            raise FmuConfigError(
+            raise _common.FmuConfigError(
                 f"parameter 't_ramp_end' = {p['t_ramp_end']!r} is invalid: expected a number "
                 f">= t_ramp_start = {p['t_ramp_start']!r} s")
         self._pi, self._ramp = _laws()
