@@ -326,11 +326,7 @@ def evaluate(t, y, dy, rp, ip, cs, ci, fp, kco, pet, tec, fpin, fgear, mi, mf, c
             ca = idx[a]
             r1a = cw[ca, CW_RHO1]; r2a = cw[ca, CW_RHO2]
             bw[a] = -rp[RP_KAPPA] * cw[ca, CW_VS] - (r1a * wd1 - r2a * wd2 + ax1 - ax2 + roll)
-            for b in range(nst):
-                cb2 = idx[b]
-                Aw[a, b] = (r1a * cw[cb2, CW_RHO1] / J1 + r2a * cw[cb2, CW_RHO2] / J2
-                            + 1.0 / m1 + 1.0 / m2)
-        _solve_inplace(Aw, bw, nst)
+        _stick_forces(cw, idx, bw, nst, J1, J2, m1, m2)
         for a in range(nst):
             ca = idx[a]
             f = bw[a]
@@ -388,30 +384,57 @@ def evaluate(t, y, dy, rp, ip, cs, ci, fp, kco, pet, tec, fpin, fgear, mi, mf, c
 
 
 @njit(cache=True)
-def _solve_inplace(A, b, n):
-    """Gaussian elimination with partial pivoting on the leading n x n block; solution in b."""
-    for col in range(n):
-        piv = col
-        big = abs(A[col, col])
-        for r in range(col + 1, n):
-            if abs(A[r, col]) > big:
-                big = abs(A[r, col]); piv = r
-        if piv != col:
-            for cc in range(n):
-                tmp = A[col, cc]; A[col, cc] = A[piv, cc]; A[piv, cc] = tmp
-            tmp = b[col]; b[col] = b[piv]; b[piv] = tmp
-        d = A[col, col]
-        for r in range(col + 1, n):
-            fct = A[r, col] / d
-            if fct != 0.0:
-                for cc in range(col, n):
-                    A[r, cc] -= fct * A[col, cc]
-                b[r] -= fct * b[col]
-    for r in range(n - 1, -1, -1):
-        acc = b[r]
-        for cc in range(r + 1, n):
-            acc -= A[r, cc] * b[cc]
-        b[r] = acc / A[r, r]
+def _stick_forces(cw, idx, b, n, J1, J2, m1, m2):
+    """Stick forces of the stuck set idx[:n]: the minimum-norm solution of A f = b (SPEC 7), in b.
+
+    A_ab = 1/m1 + 1/m2 + rho1_a rho1_b / J1 + rho2_a rho2_b / J2 is only positive *semi*-definite:
+    with rho2 = T1T2 - rho1 every row is affine in rho1, so A = G Mc G^T with G = [1, e]
+    (e_a = rho1_a - mean rho1) and rank A <= 2.  Three stuck contacts at distinct positions, or
+    two at the same position (the twin slices of a herringbone's halves), already make A singular
+    (Gaussian elimination then gave inf/NaN forces, e.g. at a start from rest with every contact
+    stuck).  Physically the bodies only feel the resultant force and moment of the stuck set, which
+    are determined; their split among the contacts is not (rigid contacts).  b is affine in rho1
+    too (sliding speeds and the common body accelerations), so A f = b is consistent and the
+    minimum-norm solution f = A^+ b = G N^-1 Mc^-1 N^-1 G^T b (N = G^T G = diag(n, sum e^2)) keeps
+    every stuck contact stuck with the least sum f^2 -- for two distinct contacts it is the unique
+    solution.  Contacts within 1e-9 of the lever arms of each other count as one position
+    (rank 1: f_a = sum b / (n^2 Mc00)).  O(n), no matrix.
+    """
+    r1m = 0.0
+    r2m = 0.0
+    for a in range(n):
+        r1m += cw[idx[a], CW_RHO1]
+        r2m += cw[idx[a], CW_RHO2]
+    r1m /= n
+    r2m /= n
+    g0 = 0.0
+    g1 = 0.0
+    ee = 0.0
+    for a in range(n):
+        e = cw[idx[a], CW_RHO1] - r1m
+        g0 += b[a]
+        g1 += e * b[a]
+        ee += e * e
+    k = 1.0 / m1 + 1.0 / m2
+    c00 = k + r1m * r1m / J1 + r2m * r2m / J2  # inverse effective mass at the mean position
+    scale = 1e-9 * max(abs(r1m), abs(r2m))
+    if ee <= n * scale * scale:
+        f0 = g0 / (n * n * c00)
+        for a in range(n):
+            b[a] = f0
+        return
+    c01 = r1m / J1 - r2m / J2
+    c11 = 1.0 / J1 + 1.0 / J2
+    # least-squares affine fit of b over e, then the resultants (sum f, sum e f) from Mc s = fit
+    q0 = g0 / n
+    q1 = g1 / ee
+    det = c00 * c11 - c01 * c01
+    s0 = (c11 * q0 - c01 * q1) / det
+    s1 = (c00 * q1 - c01 * q0) / det
+    d0 = s0 / n
+    d1 = s1 / ee
+    for a in range(n):
+        b[a] = d0 + d1 * (cw[idx[a], CW_RHO1] - r1m)
 
 
 @njit(cache=True)
