@@ -207,7 +207,12 @@ class GearMesh(_common.GuardedSlave):
         if bad:
             raise _common.FmuConfigError(f"initialisation: {bad}")
         td, tl = float(self.tau_drive), float(self.tau_load)
-        self._sim.initialize(td, tl, self._t_start)
+        from gearmesh_fmu.parameters import ParameterError
+        from gearmesh_fmu.simulation import SimulationError
+        try:  # e.g. initial torques whose static deflection or contact pressure is beyond any gear
+            self._sim.initialize(td, tl, self._t_start)
+        except (ParameterError, SimulationError) as e:
+            raise _common.FmuConfigError(f"initialisation: {e}") from None
         self._init_inputs = (td, tl)
         self._steps = 0
         self._out = dict(self._sim.outputs())

@@ -166,6 +166,15 @@ def build_geometry(p: Mapping[str, Any]) -> Geometry:
     eps_beta = b * math.sin(beta) / (math.pi * m_n)
     s_pitch = r_b1 * math.tan(alpha_wt) - T1A
 
+    for name, r_a, r_b, x, z in (("pinion", r_a1, r_b1, "x_pinion_shift", "z_pinion"),
+                                  ("gear", r_a2, r_b2, "x_gear_shift", "z_gear")):
+        if not r_a > r_b:
+            shifts = ("center_distance_set",) if a_set > 0 else ()
+            raise ParameterError(
+                f"the {name}'s tip circle (r_a = {r_a:.6g} m) is inside its base circle (r_b = {r_b:.6g} m): "
+                f"no involute flank is left, with {_inputs(p, (z, x, 'ha_star', 'alpha_n_deg') + shifts)}; "
+                f"raise {x} or ha_star" + (" or change center_distance_set" if shifts else ""))
+
     def tip_thickness_n(z, r, r_a, r_b, x):
         s_t = m_t * (math.pi / 2 + 2 * x * math.tan(alpha_n))
         alpha_at = math.acos(min(r_b / r_a, 1.0))
@@ -182,28 +191,47 @@ def build_geometry(p: Mapping[str, Any]) -> Geometry:
         s_tip_n1=tip_thickness_n(z1, r1, r_a1, r_b1, x1),
         s_tip_n2=tip_thickness_n(z2, r2, r_a2, r_b2, x2),
     )
-    _check(geo)
+    _check(geo, p)
     return geo
 
 
-def _check(g: Geometry) -> None:
+def _inputs(p: Mapping[str, Any], names) -> str:
+    """'name = value' list of the input parameters a derived quantity follows from."""
+    return ", ".join(f"{n} = {p[n]!r}" for n in names)
+
+
+_TOOTH_INPUTS = ("z_pinion", "z_gear", "alpha_n_deg", "ha_star", "x_pinion_shift", "x_gear_shift")
+
+
+def _check(g: Geometry, p: Mapping[str, Any]) -> None:
+    """Derived-quantity checks; every message names the input parameters it follows from."""
+    shifts = ("center_distance_set",) if p["center_distance_set"] > 0 else ()
+    helix = ("beta_b_deg",) if p["beta_b_deg"] > 0 else ("beta_deg",)
     if g.T1A < 0:
         raise ParameterError(
             f"interference: the gear tip (r_a2 = {g.r_a2:.6g} m) reaches past the pinion's base "
-            f"tangent point (T1A = {g.T1A:.6g} m < 0); increase x_pinion_shift or z_pinion")
+            f"tangent point (T1A = {g.T1A:.6g} m < 0) with {_inputs(p, _TOOTH_INPUTS + helix + shifts)}; "
+            f"increase x_pinion_shift, z_pinion or alpha_n_deg, or lower ha_star")
     if g.T1T2 - (g.T1A + g.g_alpha) < 0:
         raise ParameterError(
             f"interference: the pinion tip (r_a1 = {g.r_a1:.6g} m) reaches past the gear's base "
-            f"tangent point; increase x_gear_shift or z_gear")
-    for name, s, x in (("pinion", g.s_tip_n1, "x_pinion_shift"), ("gear", g.s_tip_n2, "x_gear_shift")):
+            f"tangent point with {_inputs(p, _TOOTH_INPUTS + helix + shifts)}; increase x_gear_shift, "
+            f"z_gear or alpha_n_deg, or lower ha_star")
+    for name, s, x, z in (("pinion", g.s_tip_n1, "x_pinion_shift", "z_pinion"),
+                          ("gear", g.s_tip_n2, "x_gear_shift", "z_gear")):
         if s < 0.1 * g.m_n:
             raise ParameterError(
                 f"tip too pointed: normal tip thickness of the {name} is {s / g.m_n:.3f} m_n "
-                f"(allowed >= 0.1 m_n); reduce {x} or the addendum")
+                f"(allowed >= 0.1 m_n) with {_inputs(p, (x, z, 'alpha_n_deg', 'ha_star') + helix + shifts)}; "
+                f"reduce {x} or the addendum (ha_star)")
     if not g.eps_alpha >= 1.0:
         raise ParameterError(
             f"transverse contact ratio eps_alpha = {g.eps_alpha:.4f} is invalid: must be >= 1; it follows "
-            f"from ha_star, x_pinion_shift = {g.x1:.4g}, x_gear_shift = {g.x2:.4g} and "
-            f"center_distance_set (a = {g.center_distance:.6g} m): raise the addendum or change the shifts")
+            f"from {_inputs(p, _TOOTH_INPUTS + helix + shifts)} (shifts used: x1 = {g.x1:.4g}, "
+            f"x2 = {g.x2:.4g}; a = {g.center_distance:.6g} m): raise the addendum (ha_star) or change "
+            f"the shifts")
     if g.r_f1 <= 0 or g.r_f2 <= 0:
-        raise ParameterError("root radius <= 0: too few teeth for the module / shift")
+        raise ParameterError(
+            f"root radius <= 0 (r_f1 = {g.r_f1:.4g} m, r_f2 = {g.r_f2:.4g} m) with "
+            f"{_inputs(p, ('z_pinion', 'z_gear', 'ha_star', 'c_star', 'x_pinion_shift', 'x_gear_shift'))}: "
+            f"too few teeth for the dedendum; raise z_pinion/z_gear or the shifts, or lower c_star")

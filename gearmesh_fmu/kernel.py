@@ -55,6 +55,9 @@ RP_NAMES = (
     "k_u", "dl", "c_per_k", "B2", "k_fourier", "mu_s", "kappa",
     "T_drive", "T_drive_start", "w_start", "w_end", "t0", "t1", "kp", "ki", "tau_max", "w_base",
     "load_tau0", "load_c1", "load_c2", "load_ramp", "k_scale", "pe_s0", "pe_ds", "t_tol", "v_tol",
+    # runaway limits (limits.set_runaway_limits; 0 = off): |w1|, |w2|, mesh deflection and bearing
+    # displacements, work per nominal step
+    "w1_lim", "w2_lim", "d_lim", "work_lim",
 )
 # index constants of rp[], one per name above (written out so that readers and linters see them)
 (RP_R_B1, RP_R_B2, RP_P_BT, RP_G_ALPHA, RP_T1A, RP_T1T2, RP_CB, RP_SB, RP_TAU0, RP_M1, RP_M2,
@@ -62,9 +65,9 @@ RP_NAMES = (
  RP_CY2, RP_CZ2, RP_K_U, RP_DL, RP_C_PER_K, RP_B2, RP_K_FOURIER, RP_MU_S, RP_KAPPA, RP_T_DRIVE,
  RP_T_DRIVE_START, RP_W_START, RP_W_END, RP_T0, RP_T1, RP_KP, RP_KI, RP_TAU_MAX, RP_W_BASE,
  RP_LOAD_TAU0, RP_LOAD_C1, RP_LOAD_C2, RP_LOAD_RAMP, RP_K_SCALE, RP_PE_S0, RP_PE_DS, RP_T_TOL,
- RP_V_TOL) = range(51)
+ RP_V_TOL, RP_W1_LIM, RP_W2_LIM, RP_D_LIM, RP_WORK_LIM) = range(55)
 N_RP = len(RP_NAMES)
-assert N_RP == RP_V_TOL + 1
+assert N_RP == RP_WORK_LIM + 1
 
 # ---- per-contact static columns (cs[]) and mode columns
 CS_WSHIFT, CS_H, CS_STAG = 0, 1, 2
@@ -798,6 +801,27 @@ COUT_NAMES = ("F", "f_pinion", "v_s", "mu", "s", "stuck", "lambda", "pair")
 
 
 @njit(cache=True)
+def runaway(y, rp, work, elapsed, h_nom):
+    """Runaway check, once per step of ``advance`` (limits in rp, 0 = off; limits.py): 1 a speed
+    (|w1| or |w2|), 2 a displacement (the mesh's normal deflection, either helix, without the
+    excitation, or a bearing displacement), 3 the work of the call (steps that were neither slice
+    entries/exits nor output rows) beyond its limit; 0 none."""
+    if rp[RP_W1_LIM] > 0.0 and (abs(y[Y_W1]) > rp[RP_W1_LIM] or abs(y[Y_W2]) > rp[RP_W2_LIM]):
+        return 1
+    if rp[RP_D_LIM] > 0.0:
+        dmesh = (abs((y[Y_Q] + y[Y_Y1] - y[Y_Y2]) * rp[RP_CB])
+                 + abs((y[Y_Z1] - y[Y_Z2]) * rp[RP_SB]))
+        if dmesh > rp[RP_D_LIM]:
+            return 2
+        for i in range(6):
+            if abs(y[Y_X1 + i]) > rp[RP_D_LIM]:
+                return 2
+    if rp[RP_WORK_LIM] > 0.0 and work > rp[RP_WORK_LIM] * (1.0 + elapsed / h_nom):
+        return 3
+    return 0
+
+
+@njit(cache=True)
 def advance(t, t_stop, h_nom, y, rp, ip, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, stag,
             mi, mf, st, ext, out, cout, t_out_next, dt_out, want_contacts):
     """Integrate from t to t_stop (inputs ext held constant).
@@ -805,7 +829,7 @@ def advance(t, t_stop, h_nom, y, rp, ip, cs, ci, fp, kco, pet, tec, fpin, fgear,
     Rows are written to ``out`` (and contact rows to ``cout`` if want_contacts) at t_out_next,
     t_out_next + dt_out, ...  (dt_out <= 0: no rows).  Stops early when ``out`` is full.
     Returns (t, number of rows written, next output time, status); status 0 ok, 1 buffer full,
-    2 non-finite state.
+    2 non-finite state, 3 runaway (``runaway``: speed, displacement or work beyond the limits).
     """
     nc = cs.shape[0]
     n = y.shape[0]
@@ -823,6 +847,9 @@ def advance(t, t_stop, h_nom, y, rp, ip, cs, ci, fp, kco, pet, tec, fpin, fgear,
     t_tol = rp[RP_T_TOL]
     have = False
     tiny = 1e-13 * max(1.0, abs(t_stop))
+    t_start = t
+    steps0 = st[ST_NSTEPS]
+    kin0 = st[ST_NKIN]
 
     # output at the start time if due
     if dt_out > 0.0 and t_out_next <= t + tiny:
@@ -926,6 +953,8 @@ def advance(t, t_stop, h_nom, y, rp, ip, cs, ci, fp, kco, pet, tec, fpin, fgear,
         for i in range(n):
             if not math.isfinite(y[i]):
                 return t, n_rows, t_out_next, 2
+        if runaway(y, rp, st[ST_NSTEPS] - steps0 - (st[ST_NKIN] - kin0) - n_rows, t - t_start, h_nom):
+            return t, n_rows, t_out_next, 3
         if dt_out > 0.0 and t >= t_out_next - tiny:
             # cw/aux hold the evaluation at (t, y) in the current mode
             if n_rows < n_rows_max:

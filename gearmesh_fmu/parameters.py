@@ -135,13 +135,14 @@ PARAMETERS_LIST: list[Parameter] = [
     # --- geometry (SPEC 2) ---
     _i("z_pinion", 29, "Number of teeth of the pinion (driving)", 5, 1000),
     _i("z_gear", 69, "Number of teeth of the gear", 5, 5000),
-    _r("m_n", 0.007, "m", "Normal module", 0.0, 1.0, lo_open=True),
+    # lower bounds of lengths and stiffnesses: the smallest standard module (0.05 mm), a 0.1 mm face,
+    # mesh stiffness scales that keep every derived quantity far from floating-point underflow
+    _r("m_n", 0.007, "m", "Normal module", 5e-5, 1.0),
     _r("alpha_n_deg", 20.0, "deg", "Normal pressure angle", 10.0, 35.0),
     _r("beta_deg", 20.0, "deg", "Reference helix angle (ignored if beta_b_deg > 0)", 0.0, 45.0,
        lo_open=True),
     _r("beta_b_deg", 0.0, "deg", "Base helix angle; 0 = derive from beta_deg", 0.0, 45.0),
-    _r("face_width", 0.07, "m", "Face width (herringbone: width of each half)", 0.0, 2.0,
-       lo_open=True),
+    _r("face_width", 0.07, "m", "Face width (herringbone: width of each half)", 1e-4, 2.0),
     _r("herringbone_gap", 0.0, "m", "Axial gap between herringbone halves (mass only)", 0.0, 2.0),
     _r("x_pinion_shift", 0.0, "1", "Profile shift coefficient of the pinion", -1.5, 2.5),
     _r("x_gear_shift", 0.0, "1", "Profile shift coefficient of the gear", -1.5, 2.5),
@@ -178,8 +179,8 @@ PARAMETERS_LIST: list[Parameter] = [
        0.0, 10.0),
     # --- mesh stiffness and damping (SPEC 5) ---
     _r("C_R", 1.0, "1", "ISO 6336 gear blank factor C_R", 0.1, 1.0),
-    _r("k_scale", 1.0, "1", "Multiplier on the mesh stiffness (1 = as modelled)", 0.0, 1e6, lo_open=True),
-    _r("k_mesh_fourier", 1e9, "N/m", "fourier model: mean normal mesh stiffness k_m", 0.0, 1e13, lo_open=True),
+    _r("k_scale", 1.0, "1", "Multiplier on the mesh stiffness (1 = as modelled)", 1e-6, 1e6),
+    _r("k_mesh_fourier", 1e9, "N/m", "fourier model: mean normal mesh stiffness k_m", 1e3, 1e13),
     _r("k_eps1", 0.0, "1", "fourier model: relative amplitude of harmonic 1", -0.99, 0.99),
     _r("k_phi1", 0.0, "rad", "fourier model: phase of harmonic 1", -10.0, 10.0),
     _r("k_eps2", 0.0, "1", "fourier model: relative amplitude of harmonic 2", -0.99, 0.99),
@@ -245,7 +246,7 @@ PARAMETERS_LIST: list[Parameter] = [
     _r("steps_per_period", 20.0, "1",
        "Accuracy control: RK4 steps per period of the highest linearised mode", 8.0, 10000.0,
        group="solver"),
-    _r("h_max", 1e-4, "s", "Upper limit on the integrator step", 0.0, 1.0, lo_open=True, group="solver"),
+    _r("h_max", 1e-4, "s", "Upper limit on the integrator step", 1e-9, 1.0, group="solver"),
 ]
 
 PARAMETERS: dict[str, Parameter] = {p.name: p for p in PARAMETERS_LIST}

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from . import kernel as K
+from . import limits
 from .model import Model, build_model, nominal_step
 from .parameters import resolve
 
@@ -27,6 +28,12 @@ STICK_LOG_ROWS = 4096  # ring log of stick transitions kept in the state (see st
 
 class SimulationError(RuntimeError):
     """The integration failed (non-finite state or input)."""
+
+
+class RunawayError(SimulationError):
+    """The integration stopped: a speed or displacement ran away, or the work per simulated time
+    exploded (limits.py); the simulator holds the state at the stop.  From ``Simulator.run`` the
+    rows computed up to the stop are in ``.result`` (as for any SimulationError)."""
 
 
 FMU_OUTPUTS = ("w_pinion", "w_gear", "phi_pinion", "phi_gear", "F_mesh", "F_friction", "mu_mean", "dte",
@@ -83,9 +90,14 @@ class Simulator:
             model = build_model(params)
         self.model = model
         self.p = model.params
+        limits.check_model(model)
         self.h = nominal_step(model)
         # state events are located to 1e-4 of the nominal step
         model.rp[K.RP_NAMES.index("t_tol")] = 1e-4 * self.h
+        limits.check_step(model, self.h)
+        limits.set_runaway_limits(model, self.h)
+        self._inputs = False  # torques from the model's laws (library) or inputs (FMU)
+        self._before = (0.0, 0.0, 0.0)  # t, steps, slice events at the start of the last advance call
         nc = model.n_contacts
         self.y = np.zeros(K.NY)
         self.mi = np.zeros((nc, 3), dtype=np.int64)
@@ -100,6 +112,7 @@ class Simulator:
     # ----------------------------------------------------------------- set-up
     def _call(self, t_stop, out, cout, t_out_next, dt_out, want_contacts):
         m = self.model
+        self._before = (self.t, self.st[K.ST_NSTEPS], self.st[K.ST_NKIN])
         return K.advance(self.t, t_stop, self.h, self.y, m.rp, m.ip, m.cs, m.ci, m.fp, m.kco, m.pet, m.tec,
                          m.fpin, m.fgear, m.evph, m.stag, self.mi, self.mf, self.st, self.ext, out, cout,
                          t_out_next, dt_out, want_contacts)
@@ -159,6 +172,24 @@ class Simulator:
         self.st[K.ST_ALPHA] = dy[K.Y_W1]
         self.st[K.ST_WSWITCH] = 0.0
         self.st[K.ST_NKIN] = 0.0
+        limits.check_initial_state(self, self._torque_names())
+
+    def _torque_names(self) -> tuple[str, str]:
+        """How the drive and load torques are given (for messages)."""
+        if self._inputs:
+            return "input 'tau_drive'", "input 'tau_load'"
+        drive = {0: "parameter 'T_drive'", 1: "the speed-PI drive torque (kp, ki, tau_max)",
+                 2: "parameter 'T_drive_start'"}[int(self.model.ip[K.IP_DRIVE])]
+        return drive, "the load torque of load_tau0, load_c1, load_c2"
+
+    def _check_status(self, status: int, rows: int = 0) -> None:
+        """Raise for a failed kernel call: 2 non-finite state, 3 runaway (limits.py)."""
+        if status == 2:
+            raise SimulationError(f"non-finite state at t = {self.t:.9g} s (step {self.h:.3g} s)")
+        if status == 3:
+            t0, steps0, kin0 = self._before
+            raise RunawayError(limits.describe_runaway(
+                self, self.st[K.ST_NSTEPS] - steps0, self.st[K.ST_NKIN] - kin0, rows, self.t - t0))
 
     def _static_equilibrium(self):
         """Quasi-static deflection: relative and bearing accelerations zero (Newton, FD Jacobian)."""
@@ -220,13 +251,13 @@ class Simulator:
             return
         t, n, _, status = self._call(t_stop, self._row[:0], self._crow[:0], math.inf, 0.0, False)
         self.t = t
-        if status == 2:
-            raise SimulationError(f"non-finite state at t = {t:.9g} s (step {self.h:.3g} s)")
+        self._check_status(status)
 
     def use_input_torques(self):
         """FMU mode: the drive and load torques are inputs (ext), not the model's laws."""
         self.model.ip[K.IP_DRIVE] = 0
         self.model.ip[K.IP_LOAD] = 0
+        self._inputs = True
 
     def outputs(self) -> dict[str, float]:
         dy, cw, aux = self._evaluate()
@@ -303,8 +334,7 @@ class Simulator:
             if n:
                 arr = np.concatenate([out[:n], cout[:n].reshape(n, -1)], axis=1)
                 np.savetxt(fh, arr, delimiter=",", fmt="%.9g")
-            if status == 2:
-                raise SimulationError(f"non-finite state at t = {t:.9g} s")
+            self._check_status(status, n)
             if status == 0:
                 break
         self._detail = (fh, dt, t_next)
@@ -315,10 +345,13 @@ class Simulator:
         """Integrate from the current state to t_end with the model's drive/load laws, sampling
         every dt_output."""
         p = self.p
+        if not self._inputs:
+            limits.check_law_torques(self.model)
         t_end = p["t_end"] if t_end is None else t_end
         dt = p["dt_output"] if dt_output is None else dt_output
-        n_rows = int(math.floor((t_end - self.t) / dt + 1e-9)) + 1
         nc = self.model.n_contacts
+        limits.check_rows((t_end - self.t) / dt, nc if contacts else 0, t_end, dt)
+        n_rows = int(math.floor((t_end - self.t) / dt + 1e-9)) + 1
         out = np.zeros((n_rows, K.N_OUT))
         cout = np.zeros((n_rows if contacts else 1, nc, K.N_COUT))
         chunk = max(1, n_rows // 100)
@@ -328,26 +361,32 @@ class Simulator:
             bar = tqdm(total=n_rows, unit="row", desc="simulate")
         t_next = self.t
         written = 0
-        while written < n_rows:
-            n_take = min(chunk, n_rows - written)
-            t, n, t_next, status = self._call(t_end, out[written:written + n_take],
-                                              cout[written:written + n_take] if contacts else cout[:0],
-                                              t_next, dt, contacts)
-            self.t = t
-            written += n
+        try:
+            while written < n_rows:
+                n_take = min(chunk, n_rows - written)
+                t, n, t_next, status = self._call(t_end, out[written:written + n_take],
+                                                  cout[written:written + n_take] if contacts else cout[:0],
+                                                  t_next, dt, contacts)
+                self.t = t
+                written += n
+                if bar:
+                    bar.update(n)
+                self._check_status(status, n)
+                if status == 0:
+                    break
+            if self.t < t_end:  # t_end off the output grid: integrate the rest without rows
+                t, _, _, status = self._call(t_end, out[:0], cout[:0], math.inf, 0.0, False)
+                self.t = t
+                self._check_status(status)
+        except SimulationError as e:  # a stopped run keeps what it computed: e.result
+            e.result = self._result(out, cout, written, contacts)
+            raise
+        finally:
             if bar:
-                bar.update(n)
-            if status == 2:
-                raise SimulationError(f"non-finite state at t = {t:.9g} s")
-            if status == 0:
-                break
-        if self.t < t_end:  # t_end off the output grid: integrate the rest without rows
-            t, _, _, status = self._call(t_end, out[:0], cout[:0], math.inf, 0.0, False)
-            self.t = t
-            if status == 2:
-                raise SimulationError(f"non-finite state at t = {t:.9g} s")
-        if bar:
-            bar.close()
+                bar.close()
+        return self._result(out, cout, written, contacts)
+
+    def _result(self, out, cout, written, contacts) -> Result:
         data = {name: out[:written, i].copy() for i, name in enumerate(K.OUT_NAMES)}
         stats = dict(zip(("stick_events", "stick_time", "stick_ends", "W_switch", "steps", "state_events",
                           "kinematic_events", "retries"), self.st[:8].tolist()))
@@ -355,7 +394,7 @@ class Simulator:
         stats.update(located_flank=self.st[K.ST_EV_FLANK], located_reversal=self.st[K.ST_EV_REV],
                      located_release=self.st[K.ST_EV_REL])
         stats["step"] = self.h
-        return Result(data=data, params=dict(p), stats=stats,
+        return Result(data=data, params=dict(self.p), stats=stats,
                       contacts=cout[:written].copy() if contacts else None, calculated=self.calculated())
 
 

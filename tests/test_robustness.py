@@ -7,13 +7,14 @@ declared ranges is ``test_fuzz.py``, the FMU-level cases and the instantiate/fre
 from __future__ import annotations
 
 import math
+import time
 import warnings
 
 import numpy as np
 import pytest
 
 from gearmesh_fmu import kernel as K
-from gearmesh_fmu.parameters import resolve
+from gearmesh_fmu.parameters import ParameterError, resolve
 from gearmesh_fmu.simulation import Simulator, simulate
 
 pytestmark = pytest.mark.filterwarnings("ignore:profile shifts")
@@ -97,3 +98,144 @@ def test_balanced_start_from_rest_stays_stuck_and_at_rest(gear_type):
     assert np.max(np.abs(r["w_pinion"])) < 1e-12
     assert np.max(np.abs(r["F_friction"])) < 1e-9 * r["F_mesh"][0]
     assert np.max(r["mu_mean"]) < 1e-12
+
+
+# ------------------------------------------------------------------------------------------------
+# item 5: every refusal is a ParameterError naming the parameter
+# ------------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("overrides, name", [
+    (dict(face_width=5e-324), "face_width"),          # was ZeroDivisionError (c_mesh / k_mean)
+    (dict(face_width=2.2e-313), "face_width"),        # was scipy LinAlgError in eigh
+    (dict(k_scale=5e-324), "k_scale"),
+    (dict(k_mesh_fourier=1e-300, stiffness_model="fourier"), "k_mesh_fourier"),
+    (dict(m_n=1e-300), "m_n"),
+    (dict(h_max=1e-300), "h_max"),
+    (dict(alpha_n_deg=10.0), "alpha_n_deg"),          # its declared minimum: interference
+    (dict(m_pinion=1e-300), "m_pinion"),              # was LinAlgError
+    (dict(J_gear=1e-9), "J_gear"),
+    (dict(w_pinion_start=1e5), "w_pinion_start"),     # tip at 1.15e4 m/s
+    (dict(drive_mode="speed_pi", w_end=-2e4), "w_end"),
+    (dict(te_model="sine", te_amplitude=1e-3), "te_amplitude"),
+    (dict(backlash=0.01, m_n=0.005), "backlash"),
+    (dict(drive_mode="speed_pi", ki=1e12), "ki"),     # a PI loop far faster than the mesh modes
+    (dict(stick_slip=True, stick_stabilization=1e8), "stick_stabilization"),
+    (dict(dt_output=1e-12, t_end=1.0), "dt_output"),  # 1e12 output rows
+    (dict(x_pinion_shift=-1.5, ha_star=0.5, z_pinion=5, x_gear_shift=-1.5), "x_pinion_shift"),
+])
+def test_refusals_name_the_parameter(overrides, name):
+    with pytest.raises(ParameterError) as ei:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            simulate(resolve(overrides=dict(overrides, t_end=overrides.get("t_end", 1e-4))))
+    assert name in str(ei.value), str(ei.value)
+
+
+def test_declared_minimum_of_alpha_n_runs_with_enough_shift():
+    """alpha_n_deg = 10 is a usable value: with a positive pinion shift the pair meshes and runs."""
+    r = simulate(resolve(overrides=dict(alpha_n_deg=10.0, x_pinion_shift=0.5, w_pinion_start=100.0,
+                                        t_end=2e-3, dt_output=1e-3)))
+    assert np.all(np.isfinite(r["F_mesh"])) and r["F_mesh"][-1] > 0
+
+
+# ------------------------------------------------------------------------------------------------
+# item 2: runs that never ended
+# ------------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("overrides, name", [
+    # herringbone with m_n 1 mm and T_drive -1e7 N.m: 165 GPa nominal contact pressure
+    (dict(gear_type="herringbone", m_n=0.001, T_drive=-1e7), "T_drive"),
+    # T_drive 1.7e6 with load_tau0 -6.1e6: 13.8 GPa under T_drive alone
+    (dict(T_drive=1.7e6, load_tau0=-6.1e6), "T_drive"),
+    (dict(T_drive=1000.0, load_tau0=-6.1e6), "load_tau0"),
+    (dict(drive_mode="torque_ramp", T_drive_start=0.0, T_drive=5e6), "T_drive"),
+])
+def test_meaningless_torques_are_refused_up_front(overrides, name):
+    t0 = time.perf_counter()
+    with pytest.raises(ParameterError, match="GPa") as ei:
+        simulate(resolve(overrides=dict(overrides, w_pinion_start=100.0, t_end=5 * 2 * math.pi / (29 * 100))))
+    assert name in str(ei.value), str(ei.value)
+    assert time.perf_counter() - t0 < 5.0
+
+
+def test_nominal_hertz_pressure_against_hand_value():
+    """The refusal's pressure, by hand for the default pair: F_n = T / (r_b1 cos beta_b) on the mean
+    contact-line length eps_alpha b / cos beta_b, pitch-point radii r_b tan(alpha_wt) / cos beta_b."""
+    from gearmesh_fmu.limits import nominal_hertz_pressure
+    from gearmesh_fmu.model import build_model
+    m = build_model(resolve())
+    g = m.geo
+    cb = math.cos(g.beta_b)
+    w = 1000.0 / (g.r_b1 * cb) / (g.eps_alpha * g.b / cb)
+    r1, r2 = g.r_b1 * math.tan(g.alpha_wt) / cb, g.r_b2 * math.tan(g.alpha_wt) / cb
+    E_star = 1.0 / (2 * (1 - 0.3 ** 2) / 206e9)
+    ph = math.sqrt(w * E_star / (math.pi * r1 * r2 / (r1 + r2)))
+    assert nominal_hertz_pressure(m, 1000.0) == pytest.approx(ph, rel=1e-12)
+    assert 0.2e9 < ph < 0.6e9  # a plausible nominal stress for 1 kN.m on this pair
+
+
+def test_speed_runaway_stops_with_the_speed_named_and_keeps_the_rows():
+    """Drive and (negative) load torque both accelerate the pair: it stops at the first step beyond
+    the tip-speed limit, within a bounded time, with the rows up to the stop."""
+    from gearmesh_fmu.limits import V_TIP_MAX
+    from gearmesh_fmu.simulation import RunawayError
+    p = resolve(overrides=dict(T_drive=1e5, load_tau0=-1e5, t_end=1.0, dt_output=1e-3))
+    sim = Simulator(p)
+    sim.initialize(p["T_drive"], 0.0)
+    t0 = time.perf_counter()
+    with pytest.raises(RunawayError, match="pinion speed") as ei:
+        sim.run()
+    assert time.perf_counter() - t0 < 20.0
+    w_lim = V_TIP_MAX / sim.model.geo.r_a1
+    assert abs(sim.y[K.Y_W1]) > w_lim  # stopped beyond the limit ...
+    rows = ei.value.result
+    assert 0 < len(rows["t"]) < 1000 and np.all(np.abs(rows["w_pinion"]) <= w_lim)  # ... not before
+    assert np.all(np.isfinite(rows["F_mesh"]))
+    assert rows["t"][-1] <= sim.t
+
+
+def test_displacement_runaway_names_the_bearing():
+    """A bearing far too soft for the mesh force: the pinion leaves the mesh (start undeflected)."""
+    from gearmesh_fmu.simulation import RunawayError
+    p = resolve(overrides=dict(start_static=False, k_y_pinion=1e3, t_end=0.5, dt_output=1e-3))
+    with pytest.raises(RunawayError, match="y_pinion.*k_y_pinion"):
+        simulate(p)
+    # with the static start the same set is refused before integrating
+    with pytest.raises(ParameterError, match="y_pinion"):
+        simulate(resolve(overrides=dict(k_y_pinion=1e3, t_end=0.5)))
+
+
+def test_work_limit_stops_a_stalled_integration():
+    """The work limit (steps per nominal step beyond slice events and rows): with it set to almost
+    nothing, the state events of a rattling backlash run exceed it and the run stops naming it."""
+    from gearmesh_fmu.simulation import RunawayError
+    sim = Simulator(resolve("herringbone_marine", overrides=dict(w_pinion_start=150.0, t_end=0.02)))
+    sim.model.rp[K.RP_NAMES.index("work_lim")] = 1e-6
+    sim.initialize(sim.p["T_drive"], 0.0)
+    with pytest.raises(RunawayError, match="stalled"):
+        sim.run(0.02, 1e-4)
+
+
+def test_runaway_check_kernel_codes():
+    """kernel.runaway: 0 inside the limits, 1 speed, 2 displacement, 3 work; a 0 limit is off."""
+    rp = np.zeros(K.N_RP)
+    y = np.zeros(K.NY)
+    assert K.runaway(y, rp, 1e12, 1.0, 1e-6) == 0  # every limit off
+    for name, v in (("w1_lim", 10.0), ("w2_lim", 5.0), ("d_lim", 1e-3), ("work_lim", 12.0), ("cb", 0.8),
+                    ("sb", 0.6)):
+        rp[K.RP_NAMES.index(name)] = v
+    assert K.runaway(y, rp, 0.0, 1.0, 1e-6) == 0
+    y[K.Y_W2] = -5.1
+    assert K.runaway(y, rp, 0.0, 1.0, 1e-6) == 1
+    y[K.Y_W2] = 0.0
+    # normal mesh deflection |(q + y1 - y2) cb| + |(z1 - z2) sb| against d_lim = 1e-3
+    y[K.Y_Q] = 0.9e-3; y[K.Y_Y1] = -0.5e-3  # q beyond d_lim, but (0.4e-3)(0.8) = 0.32e-3
+    assert K.runaway(y, rp, 0.0, 1.0, 1e-6) == 0
+    y[K.Y_Z1] = 0.5e-3; y[K.Y_Z2] = -0.5e-3  # + (1e-3)(0.6) = 0.92e-3: inside
+    assert K.runaway(y, rp, 0.0, 1.0, 1e-6) == 0
+    y[K.Y_Q] = 1.1e-3  # (0.6e-3)(0.8) + 0.6e-3 = 1.08e-3: beyond
+    assert K.runaway(y, rp, 0.0, 1.0, 1e-6) == 2
+    y[:] = 0.0
+    y[K.Y_X1 + 4] = -1.1e-3  # y_gear
+    assert K.runaway(y, rp, 0.0, 1.0, 1e-6) == 2
+    y[K.Y_X1 + 4] = 0.0
+    assert K.runaway(y, rp, 12.0 * (1 + 1e6) + 1, 1.0, 1e-6) == 3
+    assert K.runaway(y, rp, 12.0 * (1 + 1e6) - 1, 1.0, 1e-6) == 0
