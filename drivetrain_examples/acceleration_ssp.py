@@ -9,10 +9,20 @@ never committed, so that the FMUs inside always match the source.
 The GearMesh parameters are bound as explicit numbers (the ``reference_run`` case resolved and
 expanded into every GearMesh parameter, choices as Integer codes) rather than the String ``case``:
 fmpy's SSP runner cannot set String variables.  Motor and Load get the case's drive/load values
-(``acceleration_run.reference_parameters``).  Runs in OSP libcosim (``run_libcosim``) and in fmpy's SSP runner (``run_fmpy``; fmpy
-ignores SSD parameter bindings, so the same values are passed to it explicitly as a parameter set).
+(``acceleration_run.reference_parameters``).
 
-    python drivetrain_examples/acceleration_ssp.py [--fmu-dir dist] [--run libcosim|fmpy]
+Every component's bindings form one parameter set of the same name, :data:`PARAMETER_SET`
+(``initialValues``), which is what the three hosts need:
+
+* OSP libcosim (``run_libcosim``) applies each component's first parameter set by default;
+* ecos (``run_ecos``) applies SSD bindings only as a named parameter set chosen at initialisation
+  (ecospy ``sim.init(parameter_set="initialValues")``, ecos CLI ``--parameterSet initialValues``),
+  collected by name across the components: without the name nothing is applied (alpha_n_deg reads
+  back 20 instead of 26), and with one set name per component only that component's values are;
+* fmpy's SSP runner (``run_fmpy``) ignores SSD parameter bindings, so the same values are passed
+  to it explicitly as a parameter set.
+
+    python drivetrain_examples/acceleration_ssp.py [--fmu-dir dist] [--run libcosim|fmpy|ecos]
 """
 from __future__ import annotations
 
@@ -30,6 +40,8 @@ if str(ROOT) not in sys.path:
 from drivetrain_examples.acceleration_run import CONNECTIONS, reference_parameters  # noqa: E402
 
 SSP_PATH = HERE / "acceleration_run.ssp"
+#: name of the parameter set that holds every component's bindings (see the module docstring)
+PARAMETER_SET = "initialValues"
 COMPONENTS = ("Motor", "GearMesh", "Load")
 PORTS = {"Motor": (("w", "input"), ("tau", "output")),
          "GearMesh": (("tau_drive", "input"), ("tau_load", "input"), ("w_pinion", "output"),
@@ -98,7 +110,7 @@ def ssd_text(stop_time: float = 1.0) -> str:
         L.append('        <ssd:ParameterBindings>')
         L.append('          <ssd:ParameterBinding>')
         L.append('            <ssd:ParameterValues>')
-        L.append(f'              <ssv:ParameterSet version="1.0" name="{comp}_parameters">')
+        L.append(f'              <ssv:ParameterSet version="1.0" name="{PARAMETER_SET}">')
         L.append('                <ssv:Parameters>')
         for k, (typ, v) in params[comp].items():
             val = ("true" if v else "false") if typ == "Boolean" else (
@@ -165,6 +177,33 @@ def run_libcosim(ssp: str | Path = SSP_PATH, stop_time: float = 1.0, step_size: 
         return out
 
 
+def load_ecos():
+    """Import ecospy; its library needs libtbb.so.12, shipped by the pip package ``tbb`` outside the
+    loader's search path, so that copy is loaded first (RTLD_GLOBAL)."""
+    import ctypes
+    import importlib.metadata
+    if sys.platform.startswith("linux"):
+        libs = [f for f in importlib.metadata.files("tbb") or () if str(f).endswith("libtbb.so.12")]
+        if libs:
+            ctypes.CDLL(str(libs[0].locate()), mode=ctypes.RTLD_GLOBAL)
+    import ecospy
+    return ecospy
+
+
+def run_ecos(ssp: str | Path = SSP_PATH, stop_time: float = 1.0, step_size: float = 1e-3,
+             read: tuple[str, ...] = ()):
+    """Run the .ssp in ecos with the parameter set :data:`PARAMETER_SET` applied; returns
+    {"Component.variable": final value} of the ports and of the Real variables in ``read``."""
+    ecospy = load_ecos()
+    names = [f"{c}.{n}" for c in COMPONENTS for n, _ in PORTS[c]] + list(read)
+    with ecospy.EcosSimulation(ssp_path=str(ssp), step_size=step_size) as sim:
+        sim.init(parameter_set=PARAMETER_SET)
+        sim.step_until(stop_time)
+        out = {n: float(sim.get_real(n.replace(".", "::", 1))) for n in names}
+        sim.terminate()
+    return out
+
+
 class _Param:
     def __init__(self, name, value):
         self.name, self.value = name, value
@@ -191,7 +230,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description="Write (and optionally run) acceleration_run.ssp")
     ap.add_argument("--fmu-dir", default=str(ROOT / "dist"))
     ap.add_argument("--out", default=str(SSP_PATH))
-    ap.add_argument("--run", choices=["libcosim", "fmpy"], help="run it after writing")
+    ap.add_argument("--run", choices=["libcosim", "fmpy", "ecos"], help="run it after writing")
     ap.add_argument("--stop-time", type=float, default=0.1)
     ap.add_argument("--ssp", help="run this existing .ssp instead of writing one (needs --run)")
     a = ap.parse_args(argv)
@@ -204,6 +243,8 @@ def main(argv=None) -> int:
         print(f"wrote {p}")
     if a.run == "libcosim":
         print(run_libcosim(p, a.stop_time))
+    elif a.run == "ecos":
+        print(run_ecos(p, a.stop_time))
     elif a.run == "fmpy":
         r = run_fmpy(p, a.stop_time)
         print({n: float(r[n][-1]) for n in r.dtype.names})

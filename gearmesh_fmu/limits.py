@@ -46,6 +46,11 @@ WORK_PER_STEP = 10.0
 WORK_PER_CONTACT = 2.0
 #: a given mass or inertia below this fraction of the solid disc's is refused
 MIN_BODY_FRACTION = 1e-3
+#: the fourier stiffness k(tau) / k_m must stay above this over the mesh cycle
+FOURIER_K_MIN = 0.05
+#: the xu law must be below XU_MU_SMALL mu_cap at |SR| = XU_SR_SMALL (continuity at zero sliding)
+XU_SR_SMALL = 1e-6
+XU_MU_SMALL = 0.01
 #: largest number of output values (float64) a library run may allocate
 MAX_OUTPUT_VALUES = 2.5e8
 #: transmission-error amplitudes (sum of the harmonics) above this many modules are refused: three
@@ -92,6 +97,16 @@ def check_model(model) -> None:
     if p["drive_mode"] == "speed_pi":
         for name in ("w_start", "w_end"):
             _tip_speed_check(model, name, p[name], "the speed set-point")
+    check_xu_continuity(model)
+    if p["stiffness_model"] == "fourier":
+        tau = np.linspace(0.0, 1.0, 4001)
+        k = 1.0 + sum(p[f"k_eps{i}"] * np.cos(2 * math.pi * i * tau + p[f"k_phi{i}"]) for i in (1, 2, 3))
+        if not k.min() >= FOURIER_K_MIN:
+            raise ParameterError(
+                f"parameters k_eps1 = {p['k_eps1']!r}, k_eps2 = {p['k_eps2']!r}, k_eps3 = {p['k_eps3']!r} "
+                f"(phases k_phi1..3 = {p['k_phi1']!r}, {p['k_phi2']!r}, {p['k_phi3']!r}) are invalid: the "
+                f"fourier mesh stiffness falls to {k.min():.3g} k_m over a mesh cycle (allowed >= "
+                f"{FOURIER_K_MIN:g} k_m; below 0 it would pull the teeth together)")
     te = p["te_amplitude"] * (4.0 if p["te_model"] == "profile_random" else 1.0)  # RMS -> peak
     if p["te_model"] != "none" and te + p["te_e2"] + p["te_e3"] > TE_MODULES * g.m_n:
         raise ParameterError(
@@ -154,6 +169,34 @@ def check_step(model, h: float) -> None:
             f"{p['h_max']!r}): the drift stabilisation rate times the step must stay below "
             f"{KAPPA_STEP_MAX:g} for the explicit integrator; lower it to {KAPPA_STEP_MAX / h:.4g} 1/s "
             f"or less, or lower h_max")
+
+
+def check_xu_continuity(model) -> None:
+    """The xu law is integrated as continuous through v_s = 0 (mu ~ |SR|^b3; its reversals are not
+    located unless a stick onset is plausible).  A fit that is still at a sizeable mu at
+    |SR| = XU_SR_SMALL somewhere in the operating range (Ph 0.1-4 GPa at the pitch point, V_e from
+    ve_floor to 50 m/s) jumps at zero sliding like Coulomb friction: refused."""
+    from .friction import FP_E_RED, xu_mu_guarded
+    p, g = model.params, model.geo
+    if p["friction_model"] != "xu":
+        return
+    cb = math.cos(g.beta_b)
+    r1 = g.r_b1 * math.tan(g.alpha_wt) / cb
+    r2 = g.r_b2 * math.tan(g.alpha_wt) / cb
+    R = r1 * r2 / (r1 + r2)
+    E_red = model.fp[FP_E_RED]
+    worst = 0.0
+    for ph in (0.1, 0.5, 1.0, 2.0, 4.0):
+        w = (ph * 1e9) ** 2 * 2.0 * math.pi * R / E_red  # line load giving Ph
+        for ve in (p["ve_floor"], 0.5, 5.0, 50.0):
+            worst = max(worst, xu_mu_guarded(w, R, XU_SR_SMALL * ve, ve, model.fp))
+    if not worst <= XU_MU_SMALL * p["mu_cap"]:
+        coeffs = ", ".join(f"xu_b{i} = {p[f'xu_b{i}']!r}" for i in range(1, 10))
+        raise ParameterError(
+            f"parameters {coeffs} (with mu_cap = {p['mu_cap']!r}, ve_floor = {p['ve_floor']!r}) are "
+            f"invalid: the xu law reaches mu = {worst:.3g} already at |SR| = {XU_SR_SMALL:g}, a jump at "
+            f"zero sliding that its continuous treatment cannot integrate; use friction_model = "
+            f"'constant' for Coulomb friction, or a fit with mu -> 0 at zero sliding (b3 > 0)")
 
 
 def nominal_hertz_pressure(model, torque: float, on_gear: bool = False) -> float:

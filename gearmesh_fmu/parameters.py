@@ -196,7 +196,7 @@ PARAMETERS_LIST: list[Parameter] = [
     _r("mu_cap", 0.15, "1", "xu law: upper limit on mu", 0.0, 2.0, lo_open=True),
     _r("ve_floor", 0.05, "m/s", "xu law: floor on the entrainment speed", 0.0, 10.0, lo_open=True),
     _r("viscosity", 0.01, "Pa.s", "Dynamic viscosity of the oil at inlet temperature", 0.0, 10.0, lo_open=True),
-    _r("roughness", 0.3e-6, "m", "Composite RMS surface roughness", 0.0, 1e-4, lo_open=True),
+    _r("roughness", 0.3e-6, "m", "Composite RMS surface roughness", 1e-9, 1e-4),
     _r("pv_coeff", 2.2e-8, "1/Pa", "mixed law: pressure-viscosity coefficient alpha", 0.0, 1e-6),
     _r("load_floor", 1.0, "N/m", "mixed/xu: floor on the line load w in Ph and W'", 0.0, 1e6, lo_open=True),
 ] + [

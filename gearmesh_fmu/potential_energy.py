@@ -59,6 +59,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from .geometry import Geometry, inv
+from .parameters import ParameterError
 
 # Sainsot, Velex & Duverger (2004), J. Mech. Des. 126(4) 748-752, table 1: rows L*, M*, P*, Q*;
 # columns A_i, B_i, C_i, D_i, E_i, F_i (checked against the open-source implementations in ROSS
@@ -146,8 +147,9 @@ def _tooth(geo: Geometry, params: Mapping[str, Any], which: int) -> ToothData:
     bore = float(params.get("bore_ratio", SOLID_BORE_RATIO))
     r_int = (bore if bore > 0 else SOLID_BORE_RATIO) * r
     if not r_int < r_f:
-        raise ValueError(f"potential_energy: bore radius {r_int:.4g} m reaches the root circle "
-                         f"{r_f:.4g} m (parameter 'bore_ratio' = {bore!r} too large)")
+        raise ParameterError(f"parameter 'bore_ratio' = {bore!r} is invalid for the potential_energy "
+                             f"stiffness model: the bore radius {r_int:.4g} m reaches the root circle "
+                             f"{r_f:.4g} m")
     h_f = r_f / r_int
     fc = sainsot_coefficients(theta_f, h_f)
     return ToothData(z=z, r=r, r_b=r_b, r_f=r_f, r_a=r_a, alpha2=alpha2, alpha_top=alpha_top,

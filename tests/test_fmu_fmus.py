@@ -5,6 +5,7 @@ FMU2Slave API (the way the co-simulation master uses them).
 """
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -395,3 +396,29 @@ def test_ssp_runs_in_libcosim_and_fmpy(fmus, tmp_path):
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr[-3000:]
     assert "ssp ok" in p.stdout
+
+
+def test_ssp_bindings_are_applied_by_ecos_libcosim_and_fmpy(fmus, tmp_path):
+    """One SSD that all three hosts apply (issue 14 item 6): ecos applies the bindings as the named
+    parameter set 'initialValues' (before, one set name per component: alpha_n_deg read back 20, not
+    26), libcosim as each component's first set, fmpy from the explicit parameter set; and ecos ends
+    where libcosim does."""
+    code = textwrap.dedent(f"""
+        import json, sys
+        sys.path.insert(0, {str(ROOT)!r})
+        from drivetrain_examples import acceleration_ssp as A
+        p = A.build_ssp({str(next(iter(fmus.values())).parent)!r}, {str(tmp_path / 'b.ssp')!r})
+        read = ("GearMesh.alpha_n_deg", "Load.load_c2", "Motor.w_end")
+        ec = A.run_ecos(p, stop_time=0.01, read=read)
+        lc = A.run_libcosim(p, stop_time=0.01)
+        print(json.dumps({{"ecos": ec, "libcosim": lc, "params": A.cosim_parameters()}}))
+    """)
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    r = json.loads(proc.stdout.strip().splitlines()[-1])
+    ec, lc, par = r["ecos"], r["libcosim"], r["params"]
+    assert ec["GearMesh.alpha_n_deg"] == 26.0 == par["GearMesh"]["alpha_n_deg"]
+    assert ec["Load.load_c2"] == par["Load"]["load_c2"] != 0.0
+    assert ec["Motor.w_end"] == par["Motor"]["w_end"]
+    for k in ("Motor.w", "Load.w", "GearMesh.tau_drive"):
+        assert ec[k] == pytest.approx(lc[k], rel=1e-12, abs=1e-15), k

@@ -1,0 +1,188 @@
+"""Property-based sweep over the declared parameter ranges (issue 14).
+
+Every drawn parameter set must end in one of three ways:
+
+* refused up front with a :class:`ParameterError` whose message names a parameter;
+* stopped with a :class:`RunawayError` (a speed, displacement or the work ran away; limits.py);
+* finished with finite outputs and an energy balance
+  ``W_in - W_out - dE = W_friction + W_damping + W_switch + W_excitation`` closed to 1e-3 of the
+  largest energy term;
+
+and none may exceed a wall-time budget proportional to the mesh periods requested.  A plain
+SimulationError (non-finite state) or any other exception fails the test.
+
+A set is a named case (or the defaults) with 1-8 parameters redrawn over their declared range
+(bounds included; log-uniform over wide positive ranges).  The run starts at a drawn pinion speed
+and is asked for 1-5 mesh periods at that speed (10 rad/s if it starts from rest), or at most
+MAX_NOMINAL_STEPS nominal steps (a very fine step is legitimate work, not a hang, but too long for
+a unit test).  Hypothesis runs derandomized (fixed seed, no example database) with a bounded
+number of examples.
+
+Restrictions of the strategy (where it does not draw the whole declared range), and why:
+
+* ``damping_ratio``, ``bearing_damping_ratio`` <= 2, ``|load_c1|`` <= 1e3 and ``|load_c2|`` <= 1e3:
+  today's step control resolves the undamped modes only; with stronger damping (or a load law
+  acting as one) the explicit step leaves its accuracy region and the energy balance opens
+  (issue 14 item 3: damping-aware step control, in the kernel rewrite).  Widen these when it lands.
+* ``n_slices`` <= 30: cost per step grows with the contacts; 400 slices per half is legitimate
+  work, not a robustness question, and would dominate the test's run time.
+
+Where the linearised *damped* system has an eigenvalue the nominal step does not resolve
+(``|lambda| h > DAMPED_RATE_STEP_MAX``; e.g. the mesh damper, sized on the torsional mode, acting
+on light bearing masses next to very large inertias) the energy criterion is waived (outcome
+"finished, beyond the step control"): finite outputs and the time budget still hold.  This is
+also issue 14 item 3; drop the waiver when the step control accounts for damping.
+"""
+from __future__ import annotations
+
+import collections
+import math
+import os
+import time
+import warnings
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, seed, settings
+from hypothesis import strategies as st
+
+from gearmesh_fmu.parameters import PARAMETERS, PARAMETERS_LIST, ParameterError, case_names, resolve
+from gearmesh_fmu.simulation import RunawayError, Simulator
+
+MAX_EXAMPLES = int(os.environ.get("GEARMESH_FUZZ_EXAMPLES", 300))
+#: exploring: GEARMESH_FUZZ_SEED=<n> draws other sets from the same strategy (CI: derandomized)
+FUZZ_SEED = os.environ.get("GEARMESH_FUZZ_SEED")
+MAX_NOMINAL_STEPS = 20000
+#: wall-time budget per set: BUDGET_BASE + BUDGET_PER_PERIOD per requested mesh period
+BUDGET_BASE = 5.0
+BUDGET_PER_PERIOD = 3.0
+RESIDUAL_MAX = 1e-3
+#: |lambda_max| h of the damped linearised system beyond which today's step control is not
+#: accurate (RK4 is stable for real lambda h > -2.78)
+DAMPED_RATE_STEP_MAX = 2.0
+
+#: where the strategy draws less than the declared range (see the module docstring)
+RESTRICTED = {"damping_ratio": (0.0, 2.0), "bearing_damping_ratio": (0.0, 2.0),
+              "load_c1": (-1e3, 1e3), "load_c2": (-1e3, 1e3), "n_slices": (1, 30)}
+#: set by the test itself (run length, output interval, start speed)
+NOT_DRAWN = {"t_end", "dt_output", "w_pinion_start"}
+DRAWN = [p.name for p in PARAMETERS_LIST if p.name not in NOT_DRAWN]
+
+OUTCOMES: collections.Counter = collections.Counter()
+
+
+def _real(p):
+    lo, hi = RESTRICTED.get(p.name, (p.lo, p.hi))
+    if p.lo_open and lo == p.lo:
+        lo = math.nextafter(lo, math.inf)
+    options = [st.just(lo), st.just(hi), st.just(float(p.default)), st.floats(lo, hi)]
+    if lo > 0 and hi / lo > 1e3:  # log-uniform over a wide positive range
+        options.append(st.floats(math.log10(lo), math.log10(hi)).map(lambda e: 10.0 ** e))
+    elif lo >= 0 and hi > 1e3 * max(lo, 1e-300):
+        options.append(st.floats(math.log10(hi) - 12, math.log10(hi)).map(lambda e: 10.0 ** e))
+    if lo < 0 < hi and min(-lo, hi) > 1e3:
+        m = min(-lo, hi)
+        options.append(st.tuples(st.sampled_from((-1.0, 1.0)), st.floats(math.log10(m) - 9, math.log10(m)))
+                       .map(lambda t: t[0] * 10.0 ** t[1]))
+    return st.one_of(options).map(lambda v: float(min(max(v, lo), hi)))
+
+
+def _value(name):
+    p = PARAMETERS[name]
+    if p.kind == "choice":
+        return st.sampled_from(p.choices)
+    if p.kind == "bool":
+        return st.booleans()
+    if p.kind == "int":
+        lo, hi = RESTRICTED.get(name, (p.lo, p.hi))
+        return st.one_of(st.just(int(lo)), st.just(int(hi)), st.integers(int(lo), int(hi)))
+    return _real(p)
+
+
+@st.composite
+def parameter_sets(draw):
+    case = draw(st.sampled_from([None] + case_names()))
+    names = draw(st.lists(st.sampled_from(DRAWN), min_size=1, max_size=8, unique=True))
+    ov = {n: draw(_value(n)) for n in names}
+    w0 = draw(st.one_of(st.just(0.0), st.tuples(st.sampled_from((-1.0, 1.0)), st.floats(-1.0, 5.0))
+                        .map(lambda t: t[0] * 10.0 ** t[1])))
+    ov["w_pinion_start"] = w0
+    periods = draw(st.integers(1, 5))
+    return case, ov, periods
+
+
+def damped_rate(sim) -> float:
+    """Largest |eigenvalue| [1/s] of the linearised damped 8-DOF system at the start speed: M, K of
+    model.linear_matrices, C = the mesh damper (c_per_k times the mesh part of K) + the bearing
+    dampers + the load law's slope dT/dw = c1 + 2 c2 |w2| on the gear."""
+    from gearmesh_fmu.model import linear_matrices
+    m = sim.model
+    M, Kt = linear_matrices(m)
+    Kb = np.diag([0.0, 0.0] + [m.r(n) for n in ("kx1", "ky1", "kz1", "kx2", "ky2", "kz2")])
+    C = m.r("c_per_k") * (Kt - Kb) + np.diag([0.0, 0.0] + [m.r(n) for n in ("cx1", "cy1", "cz1", "cx2",
+                                                                            "cy2", "cz2")])
+    p = m.params
+    C[1, 1] += p["load_c1"] + 2.0 * p["load_c2"] * abs(p["w_pinion_start"]) * m.geo.r_b1 / m.geo.r_b2
+    n = M.shape[0]
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-np.linalg.solve(M, Kt), -np.linalg.solve(M, C)]])
+    return float(np.abs(np.linalg.eigvals(A)).max())
+
+
+def _names_a_parameter(msg: str) -> bool:
+    return any(n in msg for n in PARAMETERS) or "input" in msg
+
+
+def _run(case, ov, periods):
+    """(outcome, detail, requested mesh periods)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # ISO fit-range warnings
+        try:
+            p = resolve(case, overrides=ov)
+            sim = Simulator(p)
+            w = max(abs(p["w_pinion_start"]), 10.0)
+            t_mesh = 2 * math.pi / (p["z_pinion"] * w)
+            t_end = min(periods * t_mesh, MAX_NOMINAL_STEPS * sim.h)
+            resolved = damped_rate(sim) * sim.h <= DAMPED_RATE_STEP_MAX
+            sim.initialize(p["T_drive"] if p["drive_mode"] == "torque" else 0.0, 0.0)
+            r = sim.run(t_end, t_end / 20)
+        except ParameterError as e:
+            assert _names_a_parameter(str(e)), f"refusal names no parameter: {e}"
+            return "refused", str(e), periods
+        except RunawayError as e:
+            assert "runaway" in str(e)
+            return "runaway", str(e), t_end / t_mesh
+    for k, v in r.data.items():
+        assert np.all(np.isfinite(v)), f"non-finite output {k}"
+    E = r["E_kinetic"] + r["E_elastic"]
+    lhs = r["W_in"] - r["W_out"] - (E - E[0])
+    rhs = r["W_friction"] + r["W_damping"] + r["W_switch"] + r["W_excitation"]
+    big = max(float(np.abs(r[k]).max()) for k in ("W_in", "W_out", "W_friction", "W_damping", "W_switch",
+                                                   "W_excitation", "E_kinetic", "E_elastic"))
+    res = float(np.abs(lhs - rhs).max()) / big if big > 0 else 0.0
+    if not resolved:
+        return "finished, beyond the step control", f"residual {res:.2g}", t_end / t_mesh
+    assert res <= RESIDUAL_MAX, f"energy residual {res:.3g} of the largest energy term"
+    return "finished", f"residual {res:.2g}", t_end / t_mesh
+
+
+@pytest.fixture(scope="module")
+def warm():
+    """Compile (or load) the kernel before any run is timed; print the outcome counts at the end."""
+    Simulator(resolve(overrides=dict(t_end=1e-4))).run(1e-4, 1e-4)
+    yield
+    print(f"\nfuzz outcomes over {sum(OUTCOMES.values())} parameter sets: {dict(OUTCOMES)}")
+
+
+@seed(int(FUZZ_SEED or 0))
+@settings(max_examples=MAX_EXAMPLES, deadline=None, derandomize=FUZZ_SEED is None, database=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture,
+                                 HealthCheck.data_too_large])
+@given(parameter_sets())
+def test_every_declared_parameter_set_is_refused_stopped_or_balanced(warm, drawn):
+    case, ov, periods = drawn
+    t0 = time.perf_counter()
+    outcome, detail, requested = _run(case, ov, periods)
+    wall = time.perf_counter() - t0
+    OUTCOMES[outcome] += 1
+    budget = BUDGET_BASE + BUDGET_PER_PERIOD * min(periods, requested)
+    assert wall <= budget, f"{outcome} after {wall:.1f} s > {budget:.1f} s ({detail[:200]})"
