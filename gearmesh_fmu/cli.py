@@ -76,18 +76,30 @@ def cmd_geometry(args):
     return 0
 
 
-def cmd_simulate(args):
-    from .simulation import simulate
-    p = _params(args)
-    res = simulate(p, contacts=args.contacts, progress=not args.no_progress)
-    out = Path(args.out)
+def _write_result(res, out: Path, contacts: bool) -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
     res.to_csv(out)
     meta = {"params": res.params, "stats": res.stats, "calculated": res.calculated}
     out.with_suffix(".json").write_text(json.dumps(meta, indent=2, default=float))
-    if args.contacts and res.contacts is not None:
+    if contacts and res.contacts is not None:
         import numpy as np
         np.savez_compressed(out.with_suffix(".contacts.npz"), t=res["t"], contacts=res.contacts)
+
+
+def cmd_simulate(args):
+    from .simulation import SimulationError, simulate
+    p = _params(args)
+    out = Path(args.out)
+    try:
+        res = simulate(p, contacts=args.contacts, progress=not args.no_progress)
+    except SimulationError as e:  # a stopped run keeps what it computed
+        part = getattr(e, "result", None)
+        if part is not None and len(part["t"]):
+            _write_result(part, out, args.contacts)
+            print(f"gearmesh: wrote the {len(part['t'])} rows computed before the stop to {out}",
+                  file=sys.stderr)
+        raise
+    _write_result(res, out, args.contacts)
     d = res.data
     print(f"wrote {out} ({len(d['t'])} rows) and {out.with_suffix('.json')}")
     print(f"mean F_mesh {d['F_mesh'].mean():.6g} N, mean mu {d['mu_mean'].mean():.4g}, "

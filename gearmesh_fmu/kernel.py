@@ -400,8 +400,8 @@ def _stick_forces(cw, idx, b, n, J1, J2, m1, m2):
     too (sliding speeds and the common body accelerations), so A f = b is consistent and the
     minimum-norm solution f = A^+ b = G N^-1 Mc^-1 N^-1 G^T b (N = G^T G = diag(n, sum e^2)) keeps
     every stuck contact stuck with the least sum f^2 -- for two distinct contacts it is the unique
-    solution.  Contacts within 1e-9 of the lever arms of each other count as one position
-    (rank 1: f_a = sum b / (n^2 Mc00)).  O(n), no matrix.
+    solution.  A stuck set whose positions spread by less than 1e-9 of the lever arms counts as
+    one position (rank 1: f_a = sum b / (n^2 Mc00)).  O(n); A itself is not formed.
     """
     r1m = 0.0
     r2m = 0.0

@@ -244,7 +244,7 @@ PARAMETERS_LIST: list[Parameter] = [
     _r("t_end", 0.1, "s", "Simulated time of a library run", 0.0, 1e6, lo_open=True, group="solver"),
     _r("dt_output", 1e-4, "s", "Output interval", 0.0, 1.0, lo_open=True, group="solver"),
     _r("steps_per_period", 20.0, "1",
-       "Accuracy control: RK4 steps per period of the highest linearised mode", 8.0, 10000.0,
+       "Accuracy control: RK4 steps per period of the highest linearised mode", 12.0, 10000.0,
        group="solver"),
     _r("h_max", 1e-4, "s", "Upper limit on the integrator step", 1e-9, 1.0, group="solver"),
 ]

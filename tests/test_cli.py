@@ -41,6 +41,20 @@ def test_bad_input_exit_code_and_message(tmp_path):
     assert p.returncode == 2 and "frction_model" in p.stderr and "friction_model" in p.stderr
 
 
+def test_runaway_exits_1_with_the_cause_and_keeps_the_rows(tmp_path):
+    """Issue 14: a run whose speed runs away stops (exit 1, no traceback) naming what ran away, and
+    the rows computed before the stop are written; a refused set exits 2 naming the parameter."""
+    out = tmp_path / "run.csv"
+    p = gm("simulate", "--set", "T_drive=1e5", "--set", "load_tau0=-1e5", "--set", "t_end=1",
+           "--out", str(out), "--no-progress", check=False)
+    assert p.returncode == 1 and "runaway" in p.stderr and "pinion speed" in p.stderr
+    assert "Traceback" not in p.stderr
+    rows = np.loadtxt(out, delimiter=",", skiprows=1)
+    assert 10 < rows.shape[0] < 1000 and np.all(np.isfinite(rows))
+    p = gm("simulate", "--set", "face_width=5e-324", "--out", str(tmp_path / "x.csv"), check=False)
+    assert p.returncode == 2 and "face_width" in p.stderr and "Traceback" not in p.stderr
+
+
 def test_simulate_writes_csv_with_units_and_static_force(tmp_path):
     g = build_geometry(resolve("helical_stickslip"))
     TL = 1000.0 * g.r_b2 / g.r_b1

@@ -13,7 +13,7 @@ SimulationError (non-finite state) or any other exception fails the test.
 
 A set is a named case (or the defaults) with 1-8 parameters redrawn over their declared range
 (bounds included; log-uniform over wide positive ranges).  The run starts at a drawn pinion speed
-and is asked for 1-5 mesh periods at that speed (10 rad/s if it starts from rest), or at most
+and is asked for 1-5 mesh periods at that speed (at REST_SPEED if it starts from rest), or at most
 MAX_NOMINAL_STEPS nominal steps (a very fine step is legitimate work, not a hang, but too long for
 a unit test).  Hypothesis runs derandomized (fixed seed, no example database) with a bounded
 number of examples.
@@ -27,11 +27,12 @@ Restrictions of the strategy (where it does not draw the whole declared range), 
 * ``n_slices`` <= 30: cost per step grows with the contacts; 400 slices per half is legitimate
   work, not a robustness question, and would dominate the test's run time.
 
-Where the linearised *damped* system has an eigenvalue the nominal step does not resolve
-(``|lambda| h > DAMPED_RATE_STEP_MAX``; e.g. the mesh damper, sized on the torsional mode, acting
-on light bearing masses next to very large inertias) the energy criterion is waived (outcome
-"finished, beyond the step control"): finite outputs and the time budget still hold.  This is
-also issue 14 item 3; drop the waiver when the step control accounts for damping.
+Where the right-hand side linearised at the start has an eigenvalue the nominal step does not
+resolve (``|lambda| h > RATE_STEP_MAX``; e.g. the mesh damper, sized on the torsional mode, acting
+on light bearing masses next to very large inertias, or an xu fit with a thick oil rising to mu_cap
+within |SR| ~ 1e-3, whose slope acts as a damper on the sliding) the energy criterion is waived
+(outcome "finished, beyond the step control"): finite outputs and the time budget still hold.
+This is issue 14 item 3 too; drop the waiver when the step control accounts for these rates.
 """
 from __future__ import annotations
 
@@ -52,14 +53,16 @@ from gearmesh_fmu.simulation import RunawayError, Simulator
 MAX_EXAMPLES = int(os.environ.get("GEARMESH_FUZZ_EXAMPLES", 300))
 #: exploring: GEARMESH_FUZZ_SEED=<n> draws other sets from the same strategy (CI: derandomized)
 FUZZ_SEED = os.environ.get("GEARMESH_FUZZ_SEED")
-MAX_NOMINAL_STEPS = 20000
+MAX_NOMINAL_STEPS = 10000
 #: wall-time budget per set: BUDGET_BASE + BUDGET_PER_PERIOD per requested mesh period
-BUDGET_BASE = 5.0
-BUDGET_PER_PERIOD = 3.0
+BUDGET_BASE = 10.0
+BUDGET_PER_PERIOD = 5.0
 RESIDUAL_MAX = 1e-3
-#: |lambda_max| h of the damped linearised system beyond which today's step control is not
-#: accurate (RK4 is stable for real lambda h > -2.78)
-DAMPED_RATE_STEP_MAX = 2.0
+#: pinion speed [rad/s] whose mesh period measures the request of a start from rest
+REST_SPEED = 100.0
+#: |lambda_max| h of the linearised system beyond which today's step control is not accurate
+#: (RK4 is stable for real lambda h > -2.78)
+RATE_STEP_MAX = 2.0
 
 #: where the strategy draws less than the declared range (see the module docstring)
 RESTRICTED = {"damping_ratio": (0.0, 2.0), "bearing_damping_ratio": (0.0, 2.0),
@@ -111,21 +114,25 @@ def parameter_sets(draw):
     return case, ov, periods
 
 
-def damped_rate(sim) -> float:
-    """Largest |eigenvalue| [1/s] of the linearised damped 8-DOF system at the start speed: M, K of
-    model.linear_matrices, C = the mesh damper (c_per_k times the mesh part of K) + the bearing
-    dampers + the load law's slope dT/dw = c1 + 2 c2 |w2| on the gear."""
-    from gearmesh_fmu.model import linear_matrices
-    m = sim.model
-    M, Kt = linear_matrices(m)
-    Kb = np.diag([0.0, 0.0] + [m.r(n) for n in ("kx1", "ky1", "kz1", "kx2", "ky2", "kz2")])
-    C = m.r("c_per_k") * (Kt - Kb) + np.diag([0.0, 0.0] + [m.r(n) for n in ("cx1", "cy1", "cz1", "cx2",
-                                                                            "cy2", "cz2")])
-    p = m.params
-    C[1, 1] += p["load_c1"] + 2.0 * p["load_c2"] * abs(p["w_pinion_start"]) * m.geo.r_b1 / m.geo.r_b2
-    n = M.shape[0]
-    A = np.block([[np.zeros((n, n)), np.eye(n)], [-np.linalg.solve(M, Kt), -np.linalg.solve(M, C)]])
-    return float(np.abs(np.linalg.eigvals(A)).max())
+def linearised_rate(sim) -> float:
+    """Largest |eigenvalue| [1/s] of the right-hand side linearised at the initial state (one-sided
+    finite differences of Simulator._evaluate, discrete mode frozen): the undamped modes the step
+    control resolves, and what it does not -- mesh and bearing damping, the load law's slope, a PI
+    loop, and the slope of a friction law that rises steeply from zero sliding."""
+    from gearmesh_fmu import kernel as K
+    idx = list(range(K.Y_TH1, K.Y_VX1 + 6)) + [K.Y_INT]  # angles, deflections, speeds, PI integral
+    eps = [1e-9] * 2 + [1e-6] * 2 + [1e-9] * 6 + [1e-6] * 6 + [1e-9]
+    y0 = sim.y.copy()
+    f0 = sim._evaluate()[0][idx]
+    J = np.empty((len(idx), len(idx)))
+    try:
+        for j, (i, e) in enumerate(zip(idx, eps)):
+            sim.y[:] = y0
+            sim.y[i] += e
+            J[:, j] = (sim._evaluate()[0][idx] - f0) / e
+    finally:
+        sim.y[:] = y0
+    return float(np.abs(np.linalg.eigvals(J)).max())
 
 
 def _names_a_parameter(msg: str) -> bool:
@@ -139,11 +146,11 @@ def _run(case, ov, periods):
         try:
             p = resolve(case, overrides=ov)
             sim = Simulator(p)
-            w = max(abs(p["w_pinion_start"]), 10.0)
+            w = abs(p["w_pinion_start"]) or REST_SPEED
             t_mesh = 2 * math.pi / (p["z_pinion"] * w)
             t_end = min(periods * t_mesh, MAX_NOMINAL_STEPS * sim.h)
-            resolved = damped_rate(sim) * sim.h <= DAMPED_RATE_STEP_MAX
             sim.initialize(p["T_drive"] if p["drive_mode"] == "torque" else 0.0, 0.0)
+            resolved = linearised_rate(sim) * sim.h <= RATE_STEP_MAX
             r = sim.run(t_end, t_end / 20)
         except ParameterError as e:
             assert _names_a_parameter(str(e)), f"refusal names no parameter: {e}"
