@@ -3,10 +3,12 @@
 Two kinds of checks (docs/robustness.md):
 
 * **refusals** (:class:`~gearmesh_fmu.parameters.ParameterError`, naming the parameters) of
-  combinations that no gear can be in, found before integrating: a start or set-point speed that
-  puts a tip beyond :data:`V_TIP_MAX`, a given mass or inertia far below that of the gear body,
-  a nominal Hertzian contact pressure under the known torques beyond :data:`P_HERTZ_MAX`, or a
-  static deflection beyond the limit below;
+  combinations that no gear can be in, or that the explicit integrator cannot follow, found before
+  integrating: a start or set-point speed that puts a tip beyond :data:`V_TIP_MAX`, a given mass or
+  inertia far below that of the gear body, a transmission error, backlash or fourier stiffness
+  variation no tooth can have, an xu fit that jumps at zero sliding, a nominal Hertzian contact
+  pressure under the known torques beyond :data:`P_HERTZ_MAX`, an initial state beyond the runaway
+  limits, a PI loop or stick stabilisation faster than the step, output arrays beyond memory;
 * **runaway** (:class:`~gearmesh_fmu.simulation.RunawayError`): the compiled integrator
   (``kernel.runaway``, once per step) stops when the state leaves the region in which the model
   means anything -- a tip speed beyond :data:`V_TIP_MAX`, a mesh or bearing displacement beyond
@@ -243,10 +245,13 @@ def state_beyond_limits(model, y) -> str | None:
     g, r = model.geo, model.r
     for i, (name, rad) in enumerate((("pinion", g.r_a1), ("gear", g.r_a2))):
         w = float(y[K.Y_W1 + i])
-        if abs(w) > r("w1_lim" if i == 0 else "w2_lim"):
+        lim = r("w1_lim" if i == 0 else "w2_lim")
+        if 0.0 < lim < abs(w):
             return (f"the {name} speed {w:.6g} rad/s puts its tip at {abs(w) * rad:.6g} m/s, beyond "
                     f"{V_TIP_MAX:g} m/s")
     d = r("d_lim")
+    if d <= 0.0:
+        return None
     q = (abs((y[K.Y_Q] + y[K.Y_Y1] - y[K.Y_Y2]) * r("cb")) + abs((y[K.Y_Z1] - y[K.Y_Z2]) * r("sb")))
     if q > d:
         return (f"the mesh's normal deflection {q:.6g} m exceeds {d:.4g} m (one module "
@@ -286,4 +291,4 @@ def check_initial_state(sim, names: tuple[str, str]) -> None:
     if what is not None:
         raise ParameterError(
             f"{names[0]} = {td:.6g} N.m with {names[1]} = {tl:.6g} N.m is invalid for this gear pair: "
-            f"at the static start {what}")
+            f"at the start {what}")
