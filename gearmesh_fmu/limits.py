@@ -164,6 +164,14 @@ def check_step(model, h: float) -> None:
                 f"loop on the pinion (J1 = {model.r('J1'):.4g} kg.m2) has a rate of {lam:.4g} 1/s, faster "
                 f"than the fastest mechanical mode the step control resolves "
                 f"({2.0 * math.pi / (h * p['steps_per_period']):.4g} rad/s); lower kp and ki")
+        if p["w_base"] > 0.0:  # constant power above w_base: dtau/dw = -tau_max / w_base there
+            rate = p["tau_max"] / (p["w_base"] * model.r("J1"))
+            if rate * h > 2.0 * math.pi / p["steps_per_period"]:
+                raise ParameterError(
+                    f"parameters tau_max = {p['tau_max']!r}, w_base = {p['w_base']!r} are invalid for this "
+                    f"model: above w_base the torque limit falls as tau_max w_base / |w|, a damper of rate "
+                    f"{rate:.4g} 1/s on the pinion at w_base, faster than the step control resolves "
+                    f"({2.0 * math.pi / (h * p['steps_per_period']):.4g} 1/s); raise w_base or lower tau_max")
     if model.ip[K.IP_STICK] and p["stick_stabilization"] * h > KAPPA_STEP_MAX:
         raise ParameterError(
             f"parameter 'stick_stabilization' = {p['stick_stabilization']!r} is invalid with the "
