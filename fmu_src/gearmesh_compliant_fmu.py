@@ -21,14 +21,13 @@ try:
 except ImportError:
     _mesh = importlib.import_module("gearmesh_mesh_fmu")
 
-Fmi2Slave = _mesh.GearMesh  # pythonfmu's loader looks for "class X(Fmi2Slave):"
-FmuConfigError = _common.FmuConfigError
 
 FLANGE_INPUTS = ("phi_in", "w_in", "phi_out", "w_out")
 SHAFT_PARAMETERS = ("k_shaft_in", "c_shaft_in", "k_shaft_out", "c_shaft_out")
 
 
-class GearMeshCompliant(Fmi2Slave):
+# the slave is the only class bound at the top level of this script (see _gmfmu_common._SlaveOnce)
+class GearMeshCompliant(_mesh.GearMesh):
     author = "gearmesh_fmu"
     description = ("Tribo-dynamic helical/herringbone gear mesh with torsional shafts to two outer "
                    "flanges (inputs flange angle and speed, outputs flange torques)")
@@ -66,7 +65,7 @@ class GearMeshCompliant(Fmi2Slave):
     def _initialize(self):
         bad = self.check_finite_inputs(FLANGE_INPUTS)
         if bad:
-            raise FmuConfigError(f"initialisation: {bad}")
+            raise _common.FmuConfigError(f"initialisation: {bad}")
         self._sim.initialize_flanges(*self._inputs(), self._t_start)
         self._after_initialize(self._inputs())
 

@@ -14,14 +14,14 @@ try:  # unique per FMU inside the FMU (pythonfmu shares sys.modules between FMUs
 except ImportError:  # running from the source tree
     _common = importlib.import_module("_gmfmu_common")
 
-Fmi2Slave = _common.GuardedSlave  # pythonfmu's loader looks for "class X(Fmi2Slave):"
 guarded = _common.guarded
 
 INERTIA_PARAMETERS = ("J", "phi_start", "w_body_start")
 TORQUES = ("tau_a", "tau_b", "tau_load")
 
 
-class Inertia(Fmi2Slave):
+# the slave is the only class bound at the top level of this script (see _gmfmu_common._SlaveOnce)
+class Inertia(_common.GuardedSlave):
     author = "gearmesh_fmu"
     description = "Rigid rotating body J: input torques, outputs angle, speed and acceleration"
 
@@ -33,11 +33,11 @@ class Inertia(Fmi2Slave):
         self.add_input("tau_a", "N.m", "Torque on the body, forward positive")
         self.add_input("tau_b", "N.m", "Second torque on the body, forward positive")
         self.add_input("tau_load", "N.m", "Load torque on the body, positive opposing forward rotation")
-        self.add_output("phi", "rad", "Angle of the body", getter=lambda: self._phi,
+        self.add_output("phi", "rad", "Angle of the body", getter=lambda s: s._phi,
                         initial_depends_on=())
-        self.add_output("w", "rad/s", "Speed of the body", getter=lambda: self._w, initial_depends_on=())
+        self.add_output("w", "rad/s", "Speed of the body", getter=lambda s: s._w, initial_depends_on=())
         self.add_output("a", "rad/s2", "Acceleration (tau_a + tau_b - tau_load) / J at the current time",
-                        getter=self._acc, depends_on=TORQUES)
+                        getter=lambda s: s._acc(), depends_on=TORQUES)
         self._phi = 0.0
         self._w = 0.0
         self._J = None

@@ -74,14 +74,19 @@ RP_NAMES = (
     "T_drive", "T_drive_start", "w_start", "w_end", "t0", "t1", "kp", "ki", "tau_max", "w_base",
     "load_tau0", "load_c1", "load_c2", "load_ramp", "k_scale", "pe_s0", "pe_ds", "t_tol", "v_tol",
     "dte_r1", "dte_r2",
+    # runaway limits (limits.set_runaway_limits; 0 = off): |mesh deflection| of a contact in mesh,
+    # work per nominal step (the per-DOF speed and displacement limits are rows of dofv)
+    "d_lim", "work_lim",
+    # step bound of the load law (limits.load_step_constant; 0 = off): h <= load_hk / |c1 + 2 c2 |w||
+    "load_hk",
 )
 (RP_R_B1, RP_R_B2, RP_P_BT, RP_G_ALPHA, RP_T1A, RP_T1T2, RP_CB, RP_SB, RP_TAU0,
  RP_K_U, RP_DL, RP_C_PER_K, RP_B2, RP_K_FOURIER, RP_MU_S, RP_KAPPA,
  RP_T_DRIVE, RP_T_DRIVE_START, RP_W_START, RP_W_END, RP_T0, RP_T1, RP_KP, RP_KI, RP_TAU_MAX, RP_W_BASE,
  RP_LOAD_TAU0, RP_LOAD_C1, RP_LOAD_C2, RP_LOAD_RAMP, RP_K_SCALE, RP_PE_S0, RP_PE_DS, RP_T_TOL, RP_V_TOL,
- RP_DTE_R1, RP_DTE_R2) = range(37)
+ RP_DTE_R1, RP_DTE_R2, RP_D_LIM, RP_WORK_LIM, RP_LOAD_HK) = range(40)
 N_RP = len(RP_NAMES)
-assert N_RP == RP_DTE_R2 + 1
+assert N_RP == RP_LOAD_HK + 1
 
 # ---- per-contact static columns (cs[], ci[]) and mode columns
 CS_WSHIFT, CS_H, CS_STAG, CS_B, CS_NU, CS_WK, CS_RX, CS_RY, CS_FRAC = range(9)
@@ -146,7 +151,10 @@ BIG = 1e300
 #: tuple (measured: +0.5 us per evaluation)
 MODEL_ARRAYS = ("ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, stag, dofv, sij, skc, gtab, ginfo, gsig, odof").split(", ")
 WORK_ARRAYS = ("cw, aux, Aw, bw, idx, gcur, gw, qv, gs").split(", ")
-DV_MINV, DV_RATIO, DV_WDR, DV_WLD = range(4)  # rows of dofv: 1/mass, rigid-rotation ratio, drive and load weights
+# rows of dofv: 1/mass, rigid-rotation ratio, drive and load weights, and the runaway limits of
+# each DOF (0 = none): |velocity| (spins: the tip-speed limit) and |deviation phi| (translations, tilts)
+DV_MINV, DV_RATIO, DV_WDR, DV_WLD, DV_VLIM, DV_QLIM = range(6)
+N_DV = 6
 
 
 @njit(cache=True)
@@ -163,7 +171,8 @@ def work_arrays(ip, cs, gtab, ginfo):
         for r in range(NVEC):
             for j in range(n):
                 gcur[g, r, j] = gtab[off, r, j]
-    return (np.zeros((nc, N_CW)), np.zeros(N_AX), np.zeros((nc, nc)), np.zeros(nc), np.zeros(nc, dtype=np.int64),
+    # Aw: the stick matrix and its factor side by side, plus three vectors (stick_solve)
+    return (np.zeros((nc, N_CW)), np.zeros(N_AX), np.zeros((nc, 2 * nc + 3)), np.zeros(nc), np.zeros(nc, dtype=np.int64),
             gcur, np.zeros((G, N_GW)), np.zeros((3, n)), np.zeros((nc, n)))
 
 
@@ -530,7 +539,7 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, sta
                 for j in range(n):
                     s_ += gs[a_, j] * gs[b_, j] * dofv[DV_MINV, j]
                 Aw[a_, b_] = s_
-        _solve_inplace(Aw, bw, nst)
+        stick_solve(Aw, bw, nst)
         for a_ in range(nst):
             ca = idx[a_]
             f = bw[a_]
@@ -638,31 +647,128 @@ def output_aggregates(y, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, s
     aux[AX_ESTR] = Estr
 
 
+#: pivots of the stick matrix below this fraction of its largest diagonal count as zero (dependent
+#: stuck contacts); round-off leaves ~1e-16, near-coincident but distinct contacts ~(spacing/arm)^2
+STICK_RCOND = 1e-10
+
+
 @njit(cache=True)
-def _solve_inplace(A, b, n):
-    """Gaussian elimination with partial pivoting on the leading n x n block; solution in b."""
-    for col in range(n):
-        piv = col
-        big = abs(A[col, col])
-        for r in range(col + 1, n):
-            if abs(A[r, col]) > big:
-                big = abs(A[r, col]); piv = r
-        if piv != col:
-            for cc in range(n):
-                tmp = A[col, cc]; A[col, cc] = A[piv, cc]; A[piv, cc] = tmp
-            tmp = b[col]; b[col] = b[piv]; b[piv] = tmp
-        d = A[col, col]
-        for r in range(col + 1, n):
-            fct = A[r, col] / d
-            if fct != 0.0:
-                for cc in range(col, n):
-                    A[r, cc] -= fct * A[col, cc]
-                b[r] -= fct * b[col]
-    for r in range(n - 1, -1, -1):
-        acc = b[r]
-        for cc in range(r + 1, n):
-            acc -= A[r, cc] * b[cc]
-        b[r] = acc / A[r, r]
+def stick_solve(Aw, b, n):
+    """Stick forces of n stuck contacts: the minimum-norm least-squares solution f = A^+ b of
+    A f = b, A = Aw[:n, :n] (symmetric positive semi-definite), returned in b; returns the rank.
+
+    A = G M^-1 G^T (rows of G: the stuck contacts' friction vectors g_c) has rank <= the number of
+    independent g_c: the g_c of one mesh group lie in the span of its few group vectors, so more
+    stuck contacts than that (e.g. every contact of a start from rest), or the mirrored twins of a
+    herringbone, make A singular and Gaussian elimination gave inf/NaN forces.  The bodies feel
+    only G^T f, which is determined; the split among dependent contacts is not (rigid contacts):
+    the minimum-norm split is taken.  Method: Cholesky with diagonal pivoting (left-looking),
+    A ~ L L^T, stopping at pivots below STICK_RCOND of the largest diagonal (rank r); full rank:
+    two triangular solves; else f = L (L^T L)^-2 L^T b.  Work space: Aw[:, nc:2nc] holds L,
+    Aw[:, 2nc] the remaining diagonal (-1 once pivoted), Aw[:, 2nc+1] a vector, Aw[:, 2nc+2] the
+    pivot order; A itself is overwritten only in the rank-deficient case (by L^T L).
+    """
+    if n <= 0:
+        return 0
+    nc = Aw.shape[0]
+    L0 = nc
+    D = 2 * nc
+    V = 2 * nc + 1
+    PV = 2 * nc + 2
+    dmax = 0.0
+    for i in range(n):
+        Aw[i, D] = Aw[i, i]
+        if Aw[i, i] > dmax:
+            dmax = Aw[i, i]
+    if not dmax > 0.0:
+        for i in range(n):
+            b[i] = 0.0
+        return 0
+    tol = STICK_RCOND * dmax
+    r = 0
+    while r < n:
+        p = -1
+        best = tol
+        for i in range(n):
+            if Aw[i, D] > best:
+                best = Aw[i, D]
+                p = i
+        if p < 0:
+            break
+        sp = math.sqrt(Aw[p, D])
+        Aw[r, PV] = p
+        for i in range(n):
+            if Aw[i, D] < 0.0:  # pivoted before: L is zero there from this column on
+                Aw[i, L0 + r] = 0.0
+                continue
+            acc = Aw[i, p]
+            for k in range(r):
+                acc -= Aw[i, L0 + k] * Aw[p, L0 + k]
+            Aw[i, L0 + r] = acc / sp
+        Aw[p, L0 + r] = sp
+        Aw[p, D] = -1.0
+        for i in range(n):
+            if Aw[i, D] >= 0.0:
+                d = Aw[i, D] - Aw[i, L0 + r] * Aw[i, L0 + r]
+                Aw[i, D] = d if d > 0.0 else 0.0
+        r += 1
+    if r == n:
+        # L is lower triangular in pivot order: L z = b forward, then L^T f = z backward
+        for k in range(r):
+            pk = int(Aw[k, PV])
+            acc = b[pk]
+            for j in range(k):
+                acc -= Aw[pk, L0 + j] * Aw[j, V]
+            Aw[k, V] = acc / Aw[pk, L0 + k]
+        for k in range(r - 1, -1, -1):
+            pk = int(Aw[k, PV])
+            acc = Aw[k, V]
+            for j in range(k + 1, r):
+                pj = int(Aw[j, PV])
+                acc -= Aw[pj, L0 + k] * b[pj]
+            b[pk] = acc / Aw[pk, L0 + k]
+        return r
+    # rank-deficient: M = L^T L (r x r, positive definite) into Aw[:r, :r], Cholesky M = R R^T
+    for j in range(r):
+        for k in range(j + 1):
+            acc = 0.0
+            for i in range(n):
+                acc += Aw[i, L0 + j] * Aw[i, L0 + k]
+            Aw[j, k] = acc
+    for j in range(r):
+        acc = Aw[j, j]
+        for k in range(j):
+            acc -= Aw[j, k] * Aw[j, k]
+        rjj = math.sqrt(acc) if acc > 0.0 else 1e-300
+        Aw[j, j] = rjj
+        for i in range(j + 1, r):
+            acc = Aw[i, j]
+            for k in range(j):
+                acc -= Aw[i, k] * Aw[j, k]
+            Aw[i, j] = acc / rjj
+    # c = L^T b, then M^-1 twice, then f = L w
+    for k in range(r):
+        acc = 0.0
+        for i in range(n):
+            acc += Aw[i, L0 + k] * b[i]
+        Aw[k, V] = acc
+    for rep in range(2):
+        for i in range(r):  # R y = c
+            acc = Aw[i, V]
+            for k in range(i):
+                acc -= Aw[i, k] * Aw[k, V]
+            Aw[i, V] = acc / Aw[i, i]
+        for i in range(r - 1, -1, -1):  # R^T x = y
+            acc = Aw[i, V]
+            for k in range(i + 1, r):
+                acc -= Aw[k, i] * Aw[k, V]
+            Aw[i, V] = acc / Aw[i, i]
+    for i in range(n):
+        acc = 0.0
+        for k in range(r):
+            acc += Aw[i, L0 + k] * Aw[k, V]
+        b[i] = acc
+    return r
 
 
 @njit(cache=True)
@@ -1033,6 +1139,35 @@ COUT_NAMES = ("F", "f_pinion", "v_s", "mu", "s", "stuck", "lambda", "pair")
 
 
 @njit(cache=True)
+def runaway(y, ip, rp, dofv, cw, mi, work, nominal):
+    """Runaway check, once per step of ``advance`` (limits.py; a limit of 0 is off): 1 a speed
+    beyond its DOF's limit (dofv[DV_VLIM]: the tip speed on the spins), 2 a displacement -- a DOF's
+    deviation beyond dofv[DV_QLIM] (bearings, tilts) or the normal deflection of a contact in mesh
+    beyond RP_D_LIM (one module plus the backlash) --, 3 the work of the call: more than
+    RP_WORK_LIM steps per nominal step beyond the slice entries/exits and output rows (``work``
+    such steps over ``nominal`` nominal steps elapsed); 0 none.  cw holds the evaluation at y."""
+    n = ip[IP_NDOF]
+    ov = 1 + n
+    for j in range(n):
+        lim = dofv[DV_VLIM, j]
+        if lim > 0.0 and abs(y[ov + j]) > lim:
+            return 1
+    for j in range(n):
+        lim = dofv[DV_QLIM, j]
+        if lim > 0.0 and abs(y[1 + j]) > lim:
+            return 2
+    dl = rp[RP_D_LIM]
+    if dl > 0.0:
+        for c in range(cw.shape[0]):
+            if mi[c, MI_ACTIVE] != 0 and abs(cw[c, CW_DEL]) > dl:
+                return 2
+    wl = rp[RP_WORK_LIM]
+    if wl > 0.0 and work > wl * (1.0 + nominal):
+        return 3
+    return 0
+
+
+@njit(cache=True)
 def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, stag, dofv, sij, skc, gtab, ginfo, gsig, odof, mi, mf, st, ext, out, cout, t_out_next, dt_out,
             want_contacts):
     """Integrate from t to t_stop (inputs ext held constant).
@@ -1040,7 +1175,7 @@ def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear,
     Rows are written to ``out`` (and contact rows to ``cout`` if want_contacts) at t_out_next,
     t_out_next + dt_out, ...  (dt_out <= 0: no rows).  Stops early when ``out`` is full.
     Returns (t, number of rows written, next output time, status); status 0 ok, 1 buffer full,
-    2 non-finite state.
+    2 non-finite state, 3 runaway (``runaway``: a speed, displacement or the work beyond its limit).
     """
     nc = cs.shape[0]
     nstate = y.shape[0]
@@ -1054,6 +1189,9 @@ def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear,
     t_tol = rp[RP_T_TOL]
     have = False
     tiny = 1e-13 * max(1.0, abs(t_stop))
+    steps0 = st[ST_NSTEPS]
+    kin0 = st[ST_NKIN]
+    nominal = 0.0  # nominal steps elapsed in this call (for the work limit)
 
     # output at the start time if due
     if dt_out > 0.0 and t_out_next <= t + tiny:
@@ -1069,7 +1207,19 @@ def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear,
     while t < t_stop - tiny:
         if dt_out > 0.0 and n_rows >= n_rows_max:
             return t, n_rows, t_out_next, 1
-        h = min(h_nom, t_stop - t)
+        t_prev = t
+        hb = h_nom
+        if ip[IP_LOAD] != 0 and rp[RP_LOAD_HK] > 0.0:
+            # the load law's own damping d tau / dw = c1 + 2 c2 |w| on the load inertia: resolved
+            # like a mode (its rate grows with the speed; limits.check_step refuses it up front
+            # where it is known to beat the nominal step)
+            wl = 0.0
+            for j in range(ip[IP_NDOF]):
+                wl += dofv[DV_WLD, j] * y[1 + ip[IP_NDOF] + j]
+            dtl = abs(rp[RP_LOAD_C1] + 2.0 * rp[RP_LOAD_C2] * abs(wl))
+            if dtl * hb > rp[RP_LOAD_HK]:
+                hb = rp[RP_LOAD_HK] / dtl
+        h = min(hb, t_stop - t)
         if dt_out > 0.0 and t_out_next - t < h:
             h = max(t_out_next - t, tiny)
         alpha = st[ST_ALPHA]
@@ -1151,6 +1301,9 @@ def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear,
         for i in range(nstate):
             if not math.isfinite(y[i]):
                 return t, n_rows, t_out_next, 2
+        nominal += (t - t_prev) / hb
+        if runaway(y, ip, rp, dofv, cw, mi, st[ST_NSTEPS] - steps0 - (st[ST_NKIN] - kin0) - n_rows, nominal):
+            return t, n_rows, t_out_next, 3
         if dt_out > 0.0 and t >= t_out_next - tiny:
             # W holds the evaluation at (t, y) in the current mode
             if n_rows < n_rows_max:
