@@ -62,15 +62,40 @@ TE_MODULES = 0.05
 KAPPA_STEP_MAX = 2.0
 
 
+def _hypoid(model) -> bool:
+    return int(model.ip[K.IP_MESH]) == K.MESH_HYPOID
+
+
+def module(model) -> float:
+    """Normal module [m]: m_n of a parallel-axis pair; of a hypoid, the mean normal module
+    2 r1m cos(psi1) / z1 at the mean point."""
+    g = model.geo
+    if _hypoid(model):
+        return 2.0 * g.r1m * math.cos(g.psi1) / g.z1
+    return g.m_n
+
+
+def face(model) -> float:
+    """Face width [m] (herringbone: of one half)."""
+    g = model.geo
+    return g.face_width if _hypoid(model) else g.b
+
+
 def displacement_limit(model) -> float:
     """|displacement| limit [m] of the bearings and the mesh (normal direction)."""
-    return DISPLACEMENT_MODULES * model.geo.m_n + model.params["backlash"]
+    return DISPLACEMENT_MODULES * module(model) + model.params["backlash"]
 
 
 def _tip_radius(model, side: str) -> float:
-    """Tip radius of the gear a body of this side carries (input/output shafts: their gear's)."""
+    """Tip radius of the gear a body of this side carries (input/output shafts: their gear's); of a
+    hypoid, the outer pitch radius (at the heel, half a face width beyond the mean point along the
+    cone) plus one module."""
     g = model.geo
-    return g.r_a1 if side in ("pinion", "input") else g.r_a2
+    pinion = side in ("pinion", "input")
+    if _hypoid(model):
+        r, A = (g.r1m, g.A1m) if pinion else (g.r2m, g.A2m)
+        return r * (A + 0.5 * g.face_width) / A + module(model)
+    return g.r_a1 if pinion else g.r_a2
 
 
 def set_runaway_limits(model) -> None:
@@ -87,7 +112,7 @@ def set_runaway_limits(model) -> None:
             if kind == "theta":
                 vlim[j] = V_TIP_MAX / _tip_radius(model, b.side)
             elif kind in ("thx", "thy"):
-                qlim[j] = d / (0.5 * model.geo.b)
+                qlim[j] = d / (0.5 * face(model))
             else:
                 qlim[j] = d
     model.vlim, model.qlim = vlim, qlim
@@ -96,11 +121,11 @@ def set_runaway_limits(model) -> None:
 
 
 def _tip_speed_check(model, name: str, w: float, what: str) -> None:
-    g = model.geo
-    v = abs(w) * g.r_a1
+    r_a = _tip_radius(model, "pinion")
+    v = abs(w) * r_a
     if v > V_TIP_MAX:
         raise ParameterError(
-            f"parameter {name!r} = {w!r} is invalid: {what} puts the pinion tip (r_a1 = {g.r_a1:.4g} m) "
+            f"parameter {name!r} = {w!r} is invalid: {what} puts the pinion tip (r_a = {r_a:.4g} m) "
             f"at {v:.4g} m/s, beyond {V_TIP_MAX:g} m/s (no gear survives that speed)")
 
 
@@ -123,18 +148,24 @@ def check_model(model) -> None:
                 f"fourier mesh stiffness falls to {k.min():.3g} k_m over a mesh cycle (allowed >= "
                 f"{FOURIER_K_MIN:g} k_m; below 0 it would pull the teeth together)")
     te = p["te_amplitude"] * (4.0 if p["te_model"] == "profile_random" else 1.0)  # RMS -> peak
-    if p["te_model"] != "none" and te + p["te_e2"] + p["te_e3"] > TE_MODULES * g.m_n:
+    mn = module(model)
+    mname = f"the mean normal module {mn:.4g} m" if _hypoid(model) else f"m_n = {mn!r}"
+    if p["te_model"] != "none" and te + p["te_e2"] + p["te_e3"] > TE_MODULES * mn:
         raise ParameterError(
             f"parameters te_amplitude = {p['te_amplitude']!r}, te_e2 = {p['te_e2']!r}, te_e3 = "
-            f"{p['te_e3']!r} are invalid with m_n = {g.m_n!r}: a transmission error of "
+            f"{p['te_e3']!r} are invalid with {mname}: a transmission error of "
             f"{te + p['te_e2'] + p['te_e3']:.4g} m (profile_random: 4 x RMS) exceeds {TE_MODULES:g} m_n")
-    s_n = 0.5 * math.pi * g.m_n
+    s_n = 0.5 * math.pi * mn
     if p["backlash"] >= s_n:
         raise ParameterError(
-            f"parameter 'backlash' = {p['backlash']!r} is invalid with m_n = {g.m_n!r}: it must be "
+            f"parameter 'backlash' = {p['backlash']!r} is invalid with {mname}: it must be "
             f"below the tooth thickness pi m_n / 2 = {s_n:.4g} m (no tooth would be left)")
-    width = g.n_halves * g.b + (p["herringbone_gap"] if g.n_halves == 2 else 0.0)
-    for name, r in (("pinion", g.r1), ("gear", g.r2)):
+    if _hypoid(model):  # the bodies of hypoid._inertias: discs at the mean pitch radii
+        width, radii = g.face_width, (("pinion", g.r1m), ("gear", g.r2m))
+    else:
+        width = g.n_halves * g.b + (p["herringbone_gap"] if g.n_halves == 2 else 0.0)
+        radii = (("pinion", g.r1), ("gear", g.r2))
+    for name, r in radii:
         m, J, _ = _disc(p["density"], r, p["bore_ratio"] * r, width)
         for key, ref, unit in ((f"m_{name}", m, "kg"), (f"J_{name}", J, "kg.m2")):
             v = p[key]
@@ -241,10 +272,7 @@ def check_xu_continuity(model) -> None:
     p, g = model.params, model.geo
     if p["friction_model"] != "xu":
         return
-    cb = math.cos(g.beta_b)
-    r1 = g.r_b1 * math.tan(g.alpha_wt) / cb
-    r2 = g.r_b2 * math.tan(g.alpha_wt) / cb
-    R = r1 * r2 / (r1 + r2)
+    R = _pitch_radius_of_curvature(model)
     E_red = model.fp[FP_E_RED]
     worst = 0.0
     for ph in (0.1, 0.5, 1.0, 2.0, 4.0):
@@ -260,18 +288,30 @@ def check_xu_continuity(model) -> None:
             f"'constant' for Coulomb friction, or a fit with mu -> 0 at zero sliding (b3 > 0)")
 
 
+def _pitch_radius_of_curvature(model) -> float:
+    """Relative (profile) radius of curvature [m] at the pitch point (hypoid: Rx at the mean point)."""
+    g = model.geo
+    if _hypoid(model):
+        return g.Rx
+    cb = math.cos(g.beta_b)
+    rho1 = g.r_b1 * math.tan(g.alpha_wt) / cb  # normal radii of curvature at the pitch point
+    rho2 = g.r_b2 * math.tan(g.alpha_wt) / cb
+    return rho1 * rho2 / (rho1 + rho2)
+
+
 def nominal_hertz_pressure(model, torque: float, on_gear: bool = False) -> float:
     """Maximum Hertzian pressure [Pa] at the pitch point when ``torque`` [N.m] (on the pinion, or
-    on the gear) is carried by the mean contact-line length of every helix."""
+    on the gear) is carried by the mean contact-line length of every helix; of a hypoid, by
+    contact_ratio point contacts at the mean point, p0 = (6 F E*^2 / (pi^3 Rx Ry))^(1/3), E* = E'/2."""
     g, p = model.geo, model.params
+    E_red = reduced_modulus(p["E_pinion"], p["nu_pinion"], p["E_gear"], p["nu_gear"])
+    if _hypoid(model):
+        F = abs(torque) / (g.r_b2 if on_gear else g.r_b1) / max(g.eps_alpha, 1.0)
+        return (6.0 * F * (0.5 * E_red) ** 2 / (math.pi ** 3 * g.Rx * g.Ry)) ** (1.0 / 3.0)
     cb = math.cos(g.beta_b)
     F_n = abs(torque) / ((g.r_b2 if on_gear else g.r_b1) * cb)
     L = g.n_halves * g.L_mean
-    rho1 = g.r_b1 * math.tan(g.alpha_wt) / cb  # normal radii of curvature at the pitch point
-    rho2 = g.r_b2 * math.tan(g.alpha_wt) / cb
-    R = rho1 * rho2 / (rho1 + rho2)
-    E_red = reduced_modulus(p["E_pinion"], p["nu_pinion"], p["E_gear"], p["nu_gear"])
-    return hertz_pressure(F_n / L, E_red, R)
+    return hertz_pressure(F_n / L, E_red, _pitch_radius_of_curvature(model))
 
 
 def check_torque(model, torque: float, on_gear: bool, names: str) -> None:
@@ -280,8 +320,8 @@ def check_torque(model, torque: float, on_gear: bool, names: str) -> None:
     if ph > P_HERTZ_MAX:
         g = model.geo
         raise ParameterError(
-            f"{names} = {torque:.6g} N.m is invalid for this gear pair (m_n = {g.m_n:g} m, "
-            f"face_width = {g.b:g} m, z_pinion = {g.z1}, z_gear = {g.z2}): its nominal contact pressure "
+            f"{names} = {torque:.6g} N.m is invalid for this gear pair (module {module(model):.4g} m, "
+            f"face_width = {face(model):g} m, z_pinion = {g.z1}, z_gear = {g.z2}): its nominal contact pressure "
             f"at the pitch point is {ph / 1e9:.3g} GPa, beyond {P_HERTZ_MAX / 1e9:g} GPa (no gear material "
             f"carries that)")
 
