@@ -54,6 +54,12 @@ FOURIER_K_MIN = 0.05
 #: the xu law must be below XU_MU_SMALL mu_cap at |SR| = XU_SR_SMALL (continuity at zero sliding)
 XU_SR_SMALL = 1e-6
 XU_MU_SMALL = 0.01
+#: ... and its slope d mu / d|SR| near zero sliding (secant at |SR| = XU_SR_SLOPE) at most
+#: XU_SLOPE_MAX: the slope acts as a viscous damper F_n (d mu / d|SR|) / V_e on the sliding, which
+#: at low speeds (V_e at ve_floor) outruns the step control (Xu's published fit: 0.45 over the range checked; a fit
+#: 500 times steeper saturates at mu_cap within |SR| ~ 1e-4, i.e. is Coulomb friction)
+XU_SR_SLOPE = 1e-4
+XU_SLOPE_MAX = 10.0
 #: transmission-error amplitudes (sum of the harmonics) above this many modules are refused: three
 #: times the profile and pitch deviations of the coarsest ISO 1328 accuracy grade
 TE_MODULES = 0.05
@@ -267,18 +273,20 @@ def check_xu_continuity(model) -> None:
     """The xu law is integrated as continuous through v_s = 0 (mu ~ |SR|^b3; its reversals are not
     located unless a stick onset is plausible).  A fit that is still at a sizeable mu at
     |SR| = XU_SR_SMALL somewhere in the operating range (Ph 0.1-4 GPa at the pitch point, V_e from
-    ve_floor to 50 m/s) jumps at zero sliding like Coulomb friction: refused."""
+    ve_floor to 50 m/s) jumps at zero sliding like Coulomb friction, and one steeper than
+    XU_SLOPE_MAX near zero sliding is a damper faster than the step: both refused."""
     from .friction import FP_E_RED, xu_mu_guarded
     p, g = model.params, model.geo
     if p["friction_model"] != "xu":
         return
     R = _pitch_radius_of_curvature(model)
     E_red = model.fp[FP_E_RED]
-    worst = 0.0
+    worst = slope = 0.0
     for ph in (0.1, 0.5, 1.0, 2.0, 4.0):
         w = (ph * 1e9) ** 2 * 2.0 * math.pi * R / E_red  # line load giving Ph
         for ve in (p["ve_floor"], 0.5, 5.0, 50.0):
             worst = max(worst, xu_mu_guarded(w, R, XU_SR_SMALL * ve, ve, model.fp))
+            slope = max(slope, xu_mu_guarded(w, R, XU_SR_SLOPE * ve, ve, model.fp) / XU_SR_SLOPE)
     if not worst <= XU_MU_SMALL * p["mu_cap"]:
         coeffs = ", ".join(f"xu_b{i} = {p[f'xu_b{i}']!r}" for i in range(1, 10))
         raise ParameterError(
@@ -286,6 +294,14 @@ def check_xu_continuity(model) -> None:
             f"invalid: the xu law reaches mu = {worst:.3g} already at |SR| = {XU_SR_SMALL:g}, a jump at "
             f"zero sliding that its continuous treatment cannot integrate; use friction_model = "
             f"'constant' for Coulomb friction, or a fit with mu -> 0 at zero sliding (b3 > 0)")
+    if not slope <= XU_SLOPE_MAX:
+        coeffs = ", ".join(f"xu_b{i} = {p[f'xu_b{i}']!r}" for i in range(1, 10))
+        raise ParameterError(
+            f"parameters {coeffs} (with mu_cap = {p['mu_cap']!r}, ve_floor = {p['ve_floor']!r}) are "
+            f"invalid: the xu law rises with a slope d mu / d|SR| = {slope:.3g} near zero sliding (at "
+            f"|SR| = {XU_SR_SLOPE:g}; allowed <= {XU_SLOPE_MAX:g}; the published fit: 0.45): a viscous "
+            f"damper on the sliding that the explicit step cannot follow at low speeds; use "
+            f"friction_model = 'constant' for Coulomb friction, or a flatter fit (e.g. lower xu_b1)")
 
 
 def _pitch_radius_of_curvature(model) -> float:

@@ -32,10 +32,11 @@ Restrictions of the strategy (where it does not draw the whole declared range), 
 * ``n_slices`` <= 30: cost per step grows with the contacts; 400 slices per half is legitimate
   work, not a robustness question, and would dominate the test's run time.
 
-Where the right-hand side linearised at the start has an eigenvalue the nominal step does not
+Where the right-hand side linearised at the start or at any output row has an eigenvalue the nominal step does not
 resolve (``|lambda| h > RATE_STEP_MAX``; e.g. the mesh damper, sized on the torsional mode, acting
 on light bearing masses next to very large inertias, or an xu fit with a thick oil rising to mu_cap
-within |SR| ~ 1e-3, whose slope acts as a damper on the sliding) the energy criterion is waived
+within |SR| ~ 1e-3, whose slope acts as a damper on the sliding once the gears have slowed to
+a few rad/s and the entrainment speed sits at ve_floor) the energy criterion is waived
 (outcome "finished, beyond the step control"): finite outputs and the time budget still hold.
 This is issue 14 item 3 too; drop the waiver when the step control accounts for these rates.
 """
@@ -159,15 +160,24 @@ def _run(case, ov, periods):
             t_mesh = 2 * math.pi / (p["z_pinion"] * w)
             t_end = min(periods * t_mesh, MAX_NOMINAL_STEPS * sim.h)
             sim.initialize(p["T_drive"] if p["drive_mode"] == "torque" else 0.0, 0.0)
-            resolved = linearised_rate(sim) * sim.h <= RATE_STEP_MAX
-            r = sim.run(t_end, t_end / 20)
+            # the linearised rate at the start and at every output row (the sink gets them one by
+            # one): e.g. a steep friction law matters only while a contact's sliding is near zero
+            rates, chunks = [linearised_rate(sim)], []
+
+            def sink(rows, _contacts):
+                chunks.append(rows.copy())
+                rates.append(linearised_rate(sim))
+            sim.run(t_end, t_end / 20, sink=sink)
+            resolved = max(rates) * sim.h <= RATE_STEP_MAX
+            rows = np.concatenate(chunks)
+            r = {name: rows[:, i] for i, name in enumerate(sim.model.out_names)}
         except ParameterError as e:
             assert _names_a_parameter(str(e)), f"refusal names no parameter: {e}"
             return "refused", str(e), periods
         except RunawayError as e:
             assert "runaway" in str(e)
             return "runaway", str(e), t_end / t_mesh
-    for k, v in r.data.items():
+    for k, v in r.items():
         assert np.all(np.isfinite(v)), f"non-finite output {k}"
     E = r["E_kinetic"] + r["E_elastic"]
     lhs = r["W_in"] - r["W_out"] - (E - E[0])

@@ -183,6 +183,88 @@ def test_nominal_hertz_pressure_against_hand_value():
     assert 0.2e9 < ph < 0.6e9  # a plausible nominal stress for 1 kN.m on this pair
 
 
+def _residual(r):
+    E = r["E_kinetic"] + r["E_elastic"]
+    res = r["W_in"] - r["W_out"] - (E - E[0]) - (r["W_friction"] + r["W_damping"] + r["W_switch"]
+                                                 + r["W_excitation"])
+    big = max(float(np.abs(r[k]).max()) for k in ("W_in", "W_out", "W_friction", "W_damping", "E_kinetic",
+                                                   "E_elastic"))
+    return float(np.abs(res).max()) / big
+
+
+# ------------------------------------------------------------------------------------------------
+# item 3: the energy balance at high damping (the step resolves the damped system's eigenvalues)
+# ------------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("case, overrides", [
+    (None, dict(damping_ratio=5.0)),                            # was 4.1 %
+    (None, dict(damping_ratio=10.0)),                           # was 6.4 %
+    (None, dict(bearing_damping_ratio=10.0, face_width=0.005)),  # was ~100 %
+    ("herringbone_marine", dict(damping_ratio=10.0, bearing_damping_ratio=10.0)),
+    ("hypoid", dict(damping_ratio=10.0, bearing_damping_ratio=10.0)),
+])
+def test_energy_balance_closes_at_high_damping(case, overrides):
+    """Five mesh periods at 100 rad/s: the balance closes to 1e-7 of the largest energy term (the
+    issue measured 4-100 % with a step from the undamped frequencies only)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        p = resolve(case, overrides=dict(overrides, w_pinion_start=100.0))
+        sim = Simulator(p)
+        t_end = 5 * 2 * math.pi / (p["z_pinion"] * 100.0)
+        sim.initialize(p["T_drive"] if p["drive_mode"] == "torque" else 0.0, 0.0)
+        r = sim.run(t_end, t_end / 50)
+    assert np.all(np.isfinite(r["F_mesh"]))
+    assert _residual(r) <= 1e-7
+
+
+def test_load_law_faster_than_the_step_is_refused():
+    """load_c2 = 8e6 with damping_ratio 6.5 (the issue: residual 111 %): the load law's damping
+    2 c2 |w| on the load inertia is a rate the step cannot follow -- refused naming load_c2."""
+    with pytest.raises(ParameterError, match="load_c2 = 8000000.0"):
+        Simulator(resolve(overrides=dict(load_c2=8e6, damping_ratio=6.5, w_pinion_start=100.0)))
+
+
+def test_steep_xu_fit_is_refused_and_a_flatter_one_balances():
+    """Found by the sweep: helical_hshl made helical with xu_b1 = -1 (mu x 2700: the fit saturates
+    at mu_cap within |SR| ~ 1e-4) started at -1 rad/s ran with an energy residual of 2.1 % -- the
+    friction slope at the sliding's zero is a damper the step does not resolve.  Refused, naming
+    the xu coefficients; xu_b1 = -6 (slope 8, below the limit 10) closes the balance to 1e-6."""
+    from gearmesh_fmu.limits import XU_SLOPE_MAX
+    ov = dict(gear_type="helical", w_pinion_start=-1.0, t_end=0.05, dt_output=0.01)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with pytest.raises(ParameterError, match="xu_b1 = -1.0.*slope") as ei:
+            Simulator(resolve("helical_hshl", overrides=dict(ov, xu_b1=-1.0)))
+        assert f"allowed <= {XU_SLOPE_MAX:g}" in str(ei.value)
+        p = resolve("helical_hshl", overrides=dict(ov, xu_b1=-6.0))
+        sim = Simulator(p)
+        sim.initialize(p["T_drive"], 0.0)
+        r = sim.run()
+    assert _residual(r) <= 1e-6
+
+
+def test_hypoid_limits_and_hertz_pressure_by_hand():
+    """Hypoid: the mean normal module 2 r1m cos(psi1) / z1 sets the displacement limit, the outer
+    pitch radius plus one module the tip-speed limit, and the nominal pressure is that of
+    contact_ratio Hertzian point contacts, p0 = (6 F E*^2 / (pi^3 Rx Ry))^(1/3)."""
+    from gearmesh_fmu.limits import V_TIP_MAX, nominal_hertz_pressure, set_runaway_limits
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        m = build_model(resolve("hypoid"))
+    g = m.geo
+    set_runaway_limits(m)
+    mn = 2 * g.r1m * math.cos(g.psi1) / g.z1
+    d = mn + m.params["backlash"]
+    assert m.r("d_lim") == pytest.approx(d, rel=1e-12)
+    ra1 = g.r1m * (g.A1m + g.face_width / 2) / g.A1m + mn
+    assert m.vlim[m.dof("theta_pinion")] == pytest.approx(V_TIP_MAX / ra1, rel=1e-12)
+    p = m.params
+    E_star = 1.0 / ((1 - p["nu_pinion"] ** 2) / p["E_pinion"] + (1 - p["nu_gear"] ** 2) / p["E_gear"])
+    F = 500.0 / g.r_b1 / g.eps_alpha
+    p0 = (6 * F * E_star ** 2 / (math.pi ** 3 * g.Rx * g.Ry)) ** (1 / 3)
+    assert nominal_hertz_pressure(m, 500.0) == pytest.approx(p0, rel=1e-12)
+    assert 0.3e9 < p0 < 3e9
+
+
 def test_speed_runaway_stops_with_the_speed_named_and_keeps_the_rows():
     """Drive and (negative) load torque both accelerate the pair: it stops at the first step beyond
     the tip-speed limit, within a bounded time, with the rows up to the stop."""
