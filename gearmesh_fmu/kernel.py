@@ -1160,8 +1160,9 @@ def runaway(y, ip, rp, dofv, cw, mi, work, nominal):
     beyond its DOF's limit (dofv[DV_VLIM]: the tip speed on the spins), 2 a displacement -- a DOF's
     deviation beyond dofv[DV_QLIM] (bearings, tilts) or the normal deflection of a contact in mesh
     beyond RP_D_LIM (one module plus the backlash) --, 3 the work of the call: more than
-    RP_WORK_LIM steps per nominal step beyond the slice entries/exits and output rows (``work``
-    such steps over ``nominal`` nominal steps elapsed); 0 none.  cw holds the evaluation at y."""
+    RP_WORK_LIM steps (and event-location iterations, each an RK4 step too) per nominal step beyond
+    the slice entries/exits and output rows (``work`` such steps over ``nominal`` nominal steps
+    elapsed); 0 none.  cw holds the evaluation at y."""
     n = ip[IP_NDOF]
     ov = 1 + n
     for j in range(n):
@@ -1205,7 +1206,7 @@ def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear,
     t_tol = rp[RP_T_TOL]
     have = False
     tiny = 1e-13 * max(1.0, abs(t_stop))
-    steps0 = st[ST_NSTEPS]
+    steps0 = st[ST_NSTEPS] + st[ST_NRETRY]  # work: steps and event-location iterations
     kin0 = st[ST_NKIN]
     nominal = 0.0  # nominal steps elapsed in this call (for the work limit)
 
@@ -1318,7 +1319,8 @@ def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear,
             if not math.isfinite(y[i]):
                 return t, n_rows, t_out_next, 2
         nominal += (t - t_prev) / hb
-        if runaway(y, ip, rp, dofv, cw, mi, st[ST_NSTEPS] - steps0 - (st[ST_NKIN] - kin0) - n_rows, nominal):
+        if runaway(y, ip, rp, dofv, cw, mi, st[ST_NSTEPS] + st[ST_NRETRY] - steps0 - (st[ST_NKIN] - kin0) - n_rows,
+                   nominal):
             return t, n_rows, t_out_next, 3
         if dt_out > 0.0 and t >= t_out_next - tiny:
             # W holds the evaluation at (t, y) in the current mode

@@ -42,9 +42,10 @@ P_HERTZ_MAX = 10e9
 #: displacement limit in modules (plus the backlash): a mesh deflection or bearing displacement of
 #: one module means the teeth have passed through each other or the gear has left the mesh
 DISPLACEMENT_MODULES = 1.0
-#: work limit of one integrator call: steps per nominal step beyond the kinematic events and the
-#: output rows (a plain run takes about one), plus this many per contact (state events: flank
-#: changes, friction reversals, stick onsets and releases)
+#: work limit of one integrator call: steps (and event-location iterations, RK4 steps too) per
+#: nominal step beyond the kinematic events and the output rows (a plain run takes about one),
+#: plus this many per contact (state events: flank changes, friction reversals, stick onsets and
+#: releases)
 WORK_PER_STEP = 10.0
 WORK_PER_CONTACT = 2.0
 #: a given mass or inertia below this fraction of the solid disc's is refused
@@ -403,7 +404,8 @@ def describe_runaway(sim, steps: float, kin: float, rows: float, elapsed: float)
     what = state_beyond_limits(sim)
     if what is None:
         lim = sim.model.r("work_lim")
-        what = (f"the integration stalled: {steps:.0f} steps ({kin:.0f} slice entries/exits, {rows:.0f} "
+        what = (f"the integration stalled: {steps:.0f} steps and event-location iterations ({kin:.0f} "
+                f"slice entries/exits, {rows:.0f} "
                 f"output rows) for {elapsed:.6g} s, more than {lim:g} per nominal step of {sim.h:.3g} s "
                 f"beyond the slice events and rows (chattering contact events)")
     return f"runaway at t = {sim.t:.9g} s: {what}"

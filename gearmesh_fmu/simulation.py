@@ -134,7 +134,7 @@ class Simulator:
 
     # ----------------------------------------------------------------- set-up
     def _call(self, t_stop, out, cout, t_out_next, dt_out, want_contacts):
-        self._before = (self.t, self.st[K.ST_NSTEPS], self.st[K.ST_NKIN])
+        self._before = (self.t, self.st[K.ST_NSTEPS] + self.st[K.ST_NRETRY], self.st[K.ST_NKIN])
         return K.advance(self.t, t_stop, self.h, self.y, *self.M, self.mi, self.mf, self.st, self.ext, out, cout,
                          t_out_next, dt_out, want_contacts)
 
@@ -200,7 +200,8 @@ class Simulator:
         if status == 3:
             t0, steps0, kin0 = self._before
             raise RunawayError(limits.describe_runaway(
-                self, self.st[K.ST_NSTEPS] - steps0, self.st[K.ST_NKIN] - kin0, rows, self.t - t0))
+                self, self.st[K.ST_NSTEPS] + self.st[K.ST_NRETRY] - steps0, self.st[K.ST_NKIN] - kin0, rows,
+                self.t - t0))
 
     def _static_equilibrium(self):
         """Quasi-static deflection: every acceleration relative to the rigid rotation of the train

@@ -109,7 +109,10 @@ def _cycle(md, d, name):
     s.freeInstance()
 
 
-@pytest.mark.parametrize("model", ["Motor", "Load", "GearMesh"])
+ALL_FMUS = ["Motor", "Load", "GearMesh", "GearMeshCompliant", "Inertia"]
+
+
+@pytest.mark.parametrize("model", ALL_FMUS)
 def test_free_instance_frees_the_slave_without_the_garbage_collector(fmus, warm_gearmesh, model):
     """pythonfmu 0.7.0 re-executes the slave script at every instantiation and keeps a reference to
     the class each re-execution made; and an instance whose getters closed over it was a reference
@@ -185,7 +188,7 @@ def test_soak_instantiate_free_cycles_keep_rss_flat(fmus, warm_gearmesh, tmp_pat
     script.write_text(_SOAK.format())
     procs = {m: subprocess.Popen([sys.executable, str(script), str(fmus[m]), str(SOAK_WARM), str(SOAK_CYCLES)],
                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-             for m in ("GearMesh", "Motor", "Load")}
+             for m in ALL_FMUS}
     growth = {}
     for m, p in procs.items():
         out, err = p.communicate(timeout=600)

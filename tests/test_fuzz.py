@@ -75,7 +75,7 @@ RESTRICTED = {"damping_ratio": (0.0, 0.5), "bearing_damping_ratio": (0.0, 2.0),
               "load_c1": (-1e3, 1e3), "load_c2": (-1e3, 1e3), "n_slices": (1, 30)}
 #: set by the test itself (run length, output interval, start speed)
 NOT_DRAWN = {"t_end", "dt_output", "w_pinion_start"}
-DRAWN = [p.name for p in PARAMETERS_LIST if p.name not in NOT_DRAWN]
+DRAWN = [p.name for p in PARAMETERS_LIST if p.name not in NOT_DRAWN and p.kind != "str"]  # no file names
 
 OUTCOMES: collections.Counter = collections.Counter()
 
@@ -193,8 +193,15 @@ def _run(case, ov, periods):
 
 @pytest.fixture(scope="module")
 def warm():
-    """Compile (or load) the kernel before any run is timed; print the outcome counts at the end."""
-    Simulator(resolve(overrides=dict(t_end=1e-4))).run(1e-4, 1e-4)
+    """Compile (or load) the kernel for every topology (their arrays may differ in layout) before
+    any run is timed; print the outcome counts at the end."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for case in [None] + case_names():
+            sim = Simulator(resolve(case, overrides=dict(t_end=1e-4)))
+            sim.initialize(0.0, 0.0)
+            linearised_rate(sim)
+            sim.run(1e-4, 1e-4, sink=lambda rows, contacts: None)
     yield
     print(f"\nfuzz outcomes over {sum(OUTCOMES.values())} parameter sets: {dict(OUTCOMES)}")
 

@@ -307,6 +307,25 @@ def test_work_limit_stops_a_stalled_integration():
         sim.run(0.02, 1e-4)
 
 
+def test_chattering_reversals_stop_on_the_work_limit_in_bounded_time():
+    """Found by the sweep: a hypoid from rest with a 1e13 N/m gear bearing (step 0.3 us) and a
+    distorted xu fit (xu_b8 = -100) locates ~20 friction reversals per nominal step with ~4
+    event-location iterations each; the iterations were not counted as work and the 3 ms request
+    ran for 30 s.  Now it stops naming the stall, with the iterations in the count."""
+    from gearmesh_fmu.simulation import RunawayError
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        p = resolve("hypoid", overrides=dict(k_x_gear=1e13, xu_b8=-100.0, w_pinion_start=0.0))
+        sim = Simulator(p)
+        sim.initialize(p["T_drive"], 0.0)
+        sim.run(2e-5, 1e-5)  # compiled code loaded before the timing
+        t0 = time.perf_counter()
+        with pytest.raises(RunawayError, match="stalled: .* steps and event-location iterations"):
+            sim.run(3e-3, 1.5e-4)
+    assert time.perf_counter() - t0 < 8.0
+    assert sim.stats()["retries"] > sim.stats()["state_events"]
+
+
 def test_runaway_check_kernel_codes():
     """kernel.runaway: 0 inside the limits, 1 a DOF speed, 2 a DOF displacement or a contact's mesh
     deflection, 3 the work; a 0 limit is off."""
