@@ -158,7 +158,7 @@ PARAMETERS_LIST: list[Parameter] = [
     _i("n_slices", 20, "Number of slices per (half) face width (hypoid: cells per contact ellipse)", 1, 400),
     _r("stagger", 0.0, "1", "Herringbone: phase shift of the second half, in base pitches", -1.0, 1.0),
     # --- hypoid (gear_type 'hypoid'; docs/hypoid.md) ---
-    _r("offset", 0.0317, "m", "hypoid: offset E between the pinion and gear axes", 0.0, 1.0, lo_open=True),
+    _r("offset", 0.0317, "m", "hypoid: offset E between the pinion and gear axes", 1e-5, 1.0),
     _r("pitch_angle_pinion_deg", 16.9, "deg", "hypoid: pinion pitch angle", 1.0, 60.0),
     _r("pitch_angle_gear_deg", 72.7, "deg", "hypoid: gear pitch angle", 30.0, 89.0),
     _r("spiral_angle_deg", 45.0, "deg", "hypoid: pinion mean spiral angle (the gear's follows from the offset "
@@ -166,9 +166,9 @@ PARAMETERS_LIST: list[Parameter] = [
     _r("contact_ratio", 2.2, "1", "hypoid, built-in geometry: total contact ratio (tooth pairs in mesh on "
        "average)", 1.0, 6.0),
     _r("k_tooth_pair", 2.5e8, "N/m", "hypoid, built-in geometry: peak stiffness of one tooth pair along the "
-       "normal (sine-shaped over its engagement)", 0.0, 1e13, lo_open=True),
+       "normal (sine-shaped over its engagement)", 1e3, 1e13),
     _r("R_lengthwise", 1.0, "m", "hypoid, built-in geometry: relative radius of curvature of the flanks along "
-       "the contact ellipse's major axis (lengthwise crowning)", 0.0, 1000.0, lo_open=True),
+       "the contact ellipse's major axis (lengthwise crowning)", 1e-3, 1000.0),
     Parameter("tca_file", "str", "", "1", "hypoid: tooth-contact-analysis table (CSV, docs/hypoid.md); '' = the "
               "built-in approximate geometry at the mean point"),
     # --- material and bodies ---

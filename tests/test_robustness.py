@@ -132,6 +132,10 @@ def test_balanced_start_from_rest_stays_stuck_and_at_rest(gear_type):
     (dict(stick_slip=True, stick_stabilization=1e8), "stick_stabilization"),
     (dict(dt_output=1e-12, t_end=1.0), "dt_output"),  # 1e12 output rows
     (dict(x_pinion_shift=-1.5, ha_star=0.5, z_pinion=5, x_gear_shift=-1.5), "x_pinion_shift"),
+    # found by the sweep in the hypoid's parameters: brentq sign error, ZeroDivisionError
+    (dict(gear_type="hypoid", R_lengthwise=5e-324), "R_lengthwise"),
+    (dict(gear_type="hypoid", k_tooth_pair=5e-324), "k_tooth_pair"),
+    (dict(gear_type="hypoid", offset=5e-324), "offset"),
 ])
 def test_refusals_name_the_parameter(overrides, name):
     with pytest.raises(ParameterError) as ei:
