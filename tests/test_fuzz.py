@@ -20,15 +20,9 @@ number of examples.
 
 Restrictions of the strategy (where it does not draw the whole declared range), and why:
 
-* ``bearing_damping_ratio`` <= 2, ``|load_c1|`` <= 1e3 and ``|load_c2|`` <= 1e3: today's step
-  control resolves the undamped modes only; with stronger damping (or a load law acting as one)
-  the explicit step leaves its accuracy region and the energy balance opens (issue 14 item 3:
-  damping-aware step control, in the kernel rewrite).  Widen these when it lands.
-* ``damping_ratio`` <= 0.5, for that reason and one more: where a contact's damper pulls harder
-  than its spring pushes (k g + c g' < 0 while g > 0: an unloaded mesh preloaded by a profile error,
-  rattling without backlash) the force is clipped to zero inside the step, a kink the integrator
-  does not locate as an event; the balance then opens by 3e-4 at 0.5, 1.4e-3 at 1 and 7.7e-3 at 2
-  (herringbone_accel made helical, no friction, from rest).  Widen when that kink is located.
+* (none of the damping and load-law coefficients: ``damping_ratio``, ``bearing_damping_ratio``,
+  ``load_c1``, ``load_c2`` are drawn over their whole declared ranges since the step control
+  resolves the damped system's eigenvalues and the load law's rate, issue 14 item 3);
 * ``n_slices`` <= 30: cost per step grows with the contacts; 400 slices per half is legitimate
   work, not a robustness question, and would dominate the test's run time.
 
@@ -71,13 +65,13 @@ REST_SPEED = 100.0
 RATE_STEP_MAX = 2.0
 
 #: where the strategy draws less than the declared range (see the module docstring)
-RESTRICTED = {"damping_ratio": (0.0, 0.5), "bearing_damping_ratio": (0.0, 2.0),
-              "load_c1": (-1e3, 1e3), "load_c2": (-1e3, 1e3), "n_slices": (1, 30)}
+RESTRICTED = {"n_slices": (1, 30)}
 #: set by the test itself (run length, output interval, start speed)
 NOT_DRAWN = {"t_end", "dt_output", "w_pinion_start"}
 DRAWN = [p.name for p in PARAMETERS_LIST if p.name not in NOT_DRAWN and p.kind != "str"]  # no file names
 
 OUTCOMES: collections.Counter = collections.Counter()
+WAIVED: list = []  # the sets of outcome "finished, beyond the step control" (printed at the end)
 
 
 def _real(p):
@@ -186,6 +180,7 @@ def _run(case, ov, periods):
                                                    "W_excitation", "E_kinetic", "E_elastic"))
     res = float(np.abs(lhs - rhs).max()) / big if big > 0 else 0.0
     if not resolved:
+        WAIVED.append((case, ov, f"max |lambda| h = {max(rates) * sim.h:.3g}, residual {res:.2g}"))
         return "finished, beyond the step control", f"residual {res:.2g}", t_end / t_mesh
     assert res <= RESIDUAL_MAX, f"energy residual {res:.3g} of the largest energy term"
     return "finished", f"residual {res:.2g}", t_end / t_mesh
@@ -204,6 +199,8 @@ def warm():
             sim.run(1e-4, 1e-4, sink=lambda rows, contacts: None)
     yield
     print(f"\nfuzz outcomes over {sum(OUTCOMES.values())} parameter sets: {dict(OUTCOMES)}")
+    for w in WAIVED:
+        print("  beyond the step control:", *w)
 
 
 @seed(int(FUZZ_SEED or 0))
