@@ -24,7 +24,7 @@ import argparse
 import sys
 import zipfile
 from pathlib import Path
-from xml.sax.saxutils import quoteattr
+from xml.sax.saxutils import escape, quoteattr
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -159,6 +159,8 @@ def ssd_text(stop_time: float = 0.2) -> str:
                 typ, val = "Boolean", "true" if v else "false"
             elif isinstance(v, int):
                 typ, val = "Integer", str(v)
+            elif isinstance(v, str):  # e.g. the hypoid's tca_file
+                typ, val = "String", escape(v, {'"': "&quot;"})
             else:
                 typ, val = "Real", repr(float(v))
             L.append(f'            <ssv:Parameter name={quoteattr(k)}><ssv:{typ} value="{val}"/></ssv:Parameter>')

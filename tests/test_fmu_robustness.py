@@ -180,10 +180,11 @@ SOAK_MAX_MB_PER_1000 = 2.0
 
 
 def test_soak_instantiate_free_cycles_keep_rss_flat(fmus, warm_gearmesh, tmp_path):
-    """>= 2000 instantiate / 3 doSteps / free cycles per FMU, each FMU in a fresh process (all three
-    at once): RSS grows by <= 2 MB per 1000 cycles after a warm-up.  (Before the fix: GearMesh
-    +51 MB, Motor +21 MB, Load +15 MB per 1000 cycles.)  What remains, ~1 KB per cycle, is leaked
-    by pythonfmu's wrapper itself (its MRO list and the class-name strings of fmi2Instantiate)."""
+    """>= 2000 instantiate / 3 doSteps / free cycles per FMU, each of the five FMUs in a fresh
+    process (all at once): RSS grows by <= 2 MB per 1000 cycles after a warm-up.  (The issue
+    measured GearMesh +46.5 MB and Motor +20 MB per 1000 cycles; measured here alone, one process
+    at a time: GearMesh 0.0, GearMeshCompliant 0.01, Motor, Load and Inertia 0.5 MB per 1000 cycles.
+    A GearMesh cycle takes ~0.13 s, so this test takes ~5 minutes on two busy cores.)"""
     script = tmp_path / "soak.py"
     script.write_text(_SOAK.format())
     procs = {m: subprocess.Popen([sys.executable, str(script), str(fmus[m]), str(SOAK_WARM), str(SOAK_CYCLES)],
@@ -191,7 +192,7 @@ def test_soak_instantiate_free_cycles_keep_rss_flat(fmus, warm_gearmesh, tmp_pat
              for m in ALL_FMUS}
     growth = {}
     for m, p in procs.items():
-        out, err = p.communicate(timeout=600)
+        out, err = p.communicate(timeout=1800)
         assert p.returncode == 0, err[-2000:]
         growth[m] = json.loads(out.strip().splitlines()[-1])["growth_mb_per_1000"]
     print(f"\nsoak RSS growth per 1000 cycles [MB]: {growth}")
