@@ -29,12 +29,11 @@ FRICTION_OUTPUTS = ("F_friction", "M_friction_pinion", "M_friction_gear", "mu_me
 def _kernel_stick_solve(A, b):
     n = A.shape[0]
     nc = n + 3  # the work array is larger than the stuck set, as in the kernel
-    Aw = np.zeros((nc, 2 * nc + 3))
+    Aw = np.zeros((nc + 1, 2 * nc + 3))  # kernel.work_arrays' layout: right-hand side in the last row
     Aw[:n, :n] = A
-    out = np.zeros(nc)
-    out[:n] = b
-    rank = K.stick_solve(Aw, out, n)
-    return out[:n], rank
+    Aw[nc, :n] = b
+    rank = K.stick_solve(Aw, n)
+    return Aw[nc, :n].copy(), rank
 
 
 @pytest.mark.parametrize("n, rank, consistent", [(1, 1, True), (2, 2, True), (6, 6, True), (9, 3, True),
