@@ -9,7 +9,8 @@ Derived quantities (documented choices, docs/physics.md):
 * masses/inertias not given (0) come from a steel disc at the reference radius with a bore of
   ``bore_ratio`` r and the total face width (herringbone: 2 b + gap);
 * bearing damping c = 2 zeta_b sqrt(k m) per DOF, shaft damping c = 2 zeta_s sqrt(k m_red);
-* mesh damping c = 2 xi sqrt(k_mean m_n), m_n = m_e / cos^2(beta_b),
+* mesh damping c = 2 xi sqrt(k_mean m_n) (``damping_convention = 'xi'``: c = xi sqrt(k_mean m_n)),
+  m_n = m_e / cos^2(beta_b),
   m_e = 1/(r_b1^2/J1 + r_b2^2/J2) (J1, J2 the spin inertias of all pinion / gear bodies), shared
   among contacts in proportion to stiffness.
 """
@@ -134,6 +135,9 @@ class Model:
 
 
 def build_model(p: dict[str, Any]) -> Model:
+    if p.get("friction_sign_width", 0.0) > 0.0 and p["stick_slip"] and p["friction_model"] != "none":
+        raise ParameterError(f"parameter 'friction_sign_width' = {p['friction_sign_width']!r} is invalid with "
+                             f"stick_slip = true: expected 0 (a regularised friction direction never sticks)")
     if p["gear_type"] == "hypoid":
         from .hypoid import build_hypoid_model
         return build_hypoid_model(p)
@@ -212,13 +216,18 @@ def build_model(p: dict[str, Any]) -> Model:
     ip[K.IP_LAW] = law_code(p["friction_model"])
     ip[K.IP_STIFF] = smodel
     ip[K.IP_TE] = TE_CODES[p["te_model"]]
-    ip[K.IP_STICK] = 1 if (p["stick_slip"] and p["mu_static"] > 0 and p["friction_model"] != "none") else 0
+    # 1: constraint model, 2: pair_crossing (counts the pairs' sliding-speed zero crossings only)
+    ip[K.IP_STICK] = (2 if p.get("stick_model", "constraint") == "pair_crossing" else 1) \
+        if (p["stick_slip"] and p["mu_static"] > 0 and p["friction_model"] != "none") else 0
     ip[K.IP_DRIVE] = DRIVE_CODES[p["drive_mode"]]
     ip[K.IP_LOAD] = 1
-    # frozen sliding direction with located reversals where mu jumps at v_s = 0 (constant, mixed);
-    # xu is continuous through v_s = 0 (mu ~ |SR|^b3), so its reversals are only located when a
-    # stick onset is plausible (kernel.evaluate, event functions)
-    ip[K.IP_FREEZE] = 1 if p["friction_model"] in ("constant", "mixed") else 0
+    # frozen sliding direction with located reversals where mu jumps at v_s = 0 (constant, mixed,
+    # ehl: mu_bd x the asperity load share at v_s = 0); xu is continuous through v_s = 0
+    # (mu ~ |SR|^b3), so its reversals are only located when a stick onset is plausible
+    # (kernel.evaluate, event functions); a regularised direction, friction_sign_width > 0, is
+    # continuous through v_s = 0 for every law
+    ip[K.IP_FREEZE] = 1 if (p["friction_model"] in ("constant", "mixed", "ehl")
+                            and p["friction_sign_width"] == 0.0) else 0
     ip[K.IP_TEGRID] = int(p["te_grid"])
     ip[K.IP_NDOF] = n
     ip[K.IP_IREF] = st.iref
@@ -242,7 +251,7 @@ def build_model(p: dict[str, Any]) -> Model:
         setr(name, v)
 
     fpin, fgear = random_fields(p, nh, P, N)
-    model = _pack(p, geo, st, ip, rp, cs, ci, friction_params(p), fourier_coeffs(p), pet, te_coeffs(p), fpin,
+    model = _pack(p, geo, st, ip, rp, cs, ci, friction_params(p, geo), fourier_coeffs(p), pet, te_coeffs(p), fpin,
                   fgear, evph, stag, gtab, ginfo, gsig)
     model.iso = iso
     _mesh_damping(model)
@@ -288,7 +297,9 @@ def _mesh_damping(model: Model) -> None:
     cb = model.r("cb")
     m_e = 1.0 / (model.r("dte_r1") ** 2 / model.J_pinion + model.r("dte_r2") ** 2 / model.J_gear)
     m_n = m_e / cb ** 2
-    c_mesh = 2 * model.params["damping_ratio"] * math.sqrt(model.k_mean * m_n)
+    # damping_convention 'xi' reads damping_ratio as c/(m_n omega_n) = 2 zeta (half the damping)
+    factor = 1.0 if model.params.get("damping_convention", "two_xi") == "xi" else 2.0
+    c_mesh = factor * model.params["damping_ratio"] * math.sqrt(model.k_mean * m_n)
     model.rp[K.RP_NAMES.index("c_per_k")] = c_mesh / model.k_mean
     model.m_e, model.c_mesh = m_e, c_mesh
     del geo

@@ -130,8 +130,12 @@ PARAMETERS_LIST: list[Parameter] = [
     _i("body_dofs", 4, "DOFs per gear body: 4 (x, y, z, theta) or 6 (adds the tilts theta_x, theta_y; "
        "a herringbone's halves then become separate bodies joined by the intermediate shaft: 24 DOF)", 4, 6),
     _c("stiffness_model", "iso", ("iso", "potential_energy", "fourier"), "Mesh stiffness model"),
-    _c("friction_model", "xu", ("none", "constant", "xu", "mixed"), "Friction law"),
+    _c("friction_model", "xu", ("none", "constant", "xu", "mixed", "ehl"), "Friction law"),
     _b("stick_slip", False, "Enable per-contact stick-slip with static coefficient mu_static"),
+    _c("stick_model", "constraint", ("constraint", "pair_crossing"),
+       "Stick-slip model: constraint (a reversing contact sticks while its stick force stays below "
+       "mu_static |F|); pair_crossing (no sticking: every zero crossing of a tooth pair's sliding speed with "
+       "|total friction| <= mu_static x total mesh force counts as a stick event)"),
     _c("te_model", "none", ("none", "sine", "fourier", "profile_random"),
        "Transmission/profile error excitation"),
     # --- geometry (SPEC 2) ---
@@ -238,6 +242,9 @@ PARAMETERS_LIST: list[Parameter] = [
     _r("k_eps3", 0.0, "1", "fourier model: relative amplitude of harmonic 3", -0.99, 0.99),
     _r("k_phi3", 0.0, "rad", "fourier model: phase of harmonic 3", -10.0, 10.0),
     _r("damping_ratio", 0.07, "1", "Mesh damping ratio of the torsional mesh mode", 0.0, 10.0),
+    _c("damping_convention", "two_xi", ("two_xi", "xi"),
+       "How damping_ratio xi sets the mesh damping: two_xi c = 2 xi sqrt(k m) (xi is the damping ratio); "
+       "xi c = xi sqrt(k m) (xi read as c/(m omega_n), half the damping)"),
     _r("backlash", 0.0, "m", "Total backlash 2B along the normal deflection (0 = no dead zone)", 0.0, 0.01),
     # --- friction (SPEC 6) ---
     _r("mu_const", 0.02, "1", "constant law: friction coefficient", 0.0, 1.0),
@@ -249,6 +256,9 @@ PARAMETERS_LIST: list[Parameter] = [
     _r("roughness", 0.3e-6, "m", "Composite RMS surface roughness", 1e-9, 1e-4),
     _r("pv_coeff", 2.2e-8, "1/Pa", "mixed/ehl laws: pressure-viscosity coefficient alpha", 0.0, 1e-6),
     _r("load_floor", 1.0, "N/m", "mixed/xu: floor on the line load w in Ph and W'", 0.0, 1e6, lo_open=True),
+    _r("friction_sign_width", 0.0, "m/s",
+       "Regularised friction direction tanh(v_s / width) instead of sgn(v_s); 0 = the ideal sign (needs "
+       "stick_slip false)", 0.0, 100.0),
     # --- numerical line-contact EHL (docs/ehl.md); also uses viscosity, pv_coeff, roughness,
     #     mu_boundary, ve_floor and the elastic constants above
     _r("ehl_roelands_z", 0.0, "1",
@@ -271,6 +281,18 @@ PARAMETERS_LIST: list[Parameter] = [
        -100.0, 0.0, group="ehl"),
     _r("ehl_x_outlet", 0.0, "1", "ehl: outlet of the solver domain in Hertz half-widths; 0 = automatic",
        0.0, 50.0, group="ehl"),
+    _r("ehl_table_w_max", 0.0, "N/m",
+       "ehl law: largest line load of the mu table (down to 1/1000 of it); 0 = 4 x the nominal normal "
+       "force over the shortest contact-line length", 0.0, 1e10, group="ehl"),
+    _r("ehl_table_ue_min", 0.0, "m/s",
+       "ehl law: smallest entrainment speed of the mu table; 0 = from the case's speed range", 0.0, 1e3,
+       group="ehl"),
+    _r("ehl_table_ue_max", 0.0, "m/s",
+       "ehl law: largest entrainment speed of the mu table; 0 = from the case's speed range", 0.0, 1e3,
+       group="ehl"),
+    _r("ehl_table_per_decade", 4.0, "1",
+       "ehl law: nodes per decade of the mu table in line load, entrainment speed and radius", 1.0, 20.0,
+       group="ehl"),
 ] + [
     _r(f"xu_b{i + 1}", b, "1", f"Xu friction fit coefficient b{i + 1} (75W-90 by default)", -100.0, 100.0)
     for i, b in enumerate(_XU_B)
@@ -448,11 +470,25 @@ PRECEDENCE: list[tuple[tuple[str, ...], Any, str]] = [
     (("C_R",), lambda v: v["stiffness_model"] != "iso", "stiffness_model = {stiffness_model!r} (used by 'iso')"),
     (("mu_const",), lambda v: v["friction_model"] != "constant",
      "friction_model = {friction_model!r} (used by 'constant')"),
-    (("mu_boundary", "pv_coeff"), lambda v: v["friction_model"] != "mixed",
-     "friction_model = {friction_model!r} (used by 'mixed')"),
-    (("mu_cap", "ve_floor", "load_floor", "viscosity", "roughness") + _XU,
+    (("mu_boundary", "pv_coeff"), lambda v: v["friction_model"] not in ("mixed", "ehl"),
+     "friction_model = {friction_model!r} (used by 'mixed' and 'ehl')"),
+    (("mu_cap", "load_floor") + _XU,
      lambda v: v["friction_model"] not in ("xu", "mixed"),
      "friction_model = {friction_model!r} (used by 'xu' and 'mixed')"),
+    (("friction_sign_width",), lambda v: v["friction_model"] == "none",
+     "friction_model = 'none'"),
+    (("stick_model",), lambda v: not v["stick_slip"] or v["friction_model"] == "none",
+     "stick-slip is off (stick_slip = {stick_slip}, friction_model = {friction_model!r})"),
+    (("stick_stabilization",), lambda v: v["stick_model"] == "pair_crossing",
+     "stick_model = 'pair_crossing' (nothing is held stuck)"),
+    (("ve_floor", "viscosity", "roughness"),
+     lambda v: v["friction_model"] not in ("xu", "mixed", "ehl"),
+     "friction_model = {friction_model!r} (used by 'xu', 'mixed' and 'ehl')"),
+    (("ehl_roelands_z", "ehl_tau0", "ehl_lss", "ehl_asperity_nbs", "ehl_asperity_sigma_beta", "ehl_grid_points",
+      "ehl_x_inlet", "ehl_x_outlet", "ehl_table_w_max", "ehl_table_ue_min", "ehl_table_ue_max",
+      "ehl_table_per_decade"),
+     lambda v: v["friction_model"] != "ehl",
+     "friction_model = {friction_model!r} (used by 'ehl' and by 'gearmesh ehl')"),
     (("mu_static", "stick_stabilization"), lambda v: not v["stick_slip"] or v["friction_model"] == "none",
      "stick-slip is off (stick_slip = {stick_slip}, friction_model = {friction_model!r})"),
     (("te_amplitude",), lambda v: v["te_model"] == "none", "te_model = 'none'"),

@@ -56,6 +56,7 @@ RHS_CONFIGS = [
     ("helical_stickslip", dict(friction_model="xu", backlash=20e-6)),
     ("helical_stickslip", dict(friction_model="mixed", te_model="profile_random", te_amplitude=5e-6)),
     ("helical_hshl", dict()),  # potential_energy, xu, sine
+    ("helical_hshl", dict(friction_model="ehl", backlash=10e-6)),  # the steady-EHL mu table
     ("herringbone_marine", dict()),  # fourier stiffness, fourier TE, backlash
     ("herringbone_accel", dict(backlash=10e-6)),  # speed PI drive, profile_random, xu
     # general topologies: tilting bodies (12 DOF), herringbone halves on their own bodies (24 DOF),
@@ -64,12 +65,16 @@ RHS_CONFIGS = [
     ("herringbone_marine", dict(body_dofs=6, torque_split=0.7)),
     ("helical_hshl", dict(J_input=0.05, k_input_shaft=2e5, J_output=0.4, k_output_shaft=5e5,
                           friction_model="constant", mu_const=0.05)),
+    # regularised friction direction tanh(v_s / eps) (friction_sign_width)
+    ("helical_stickslip", dict(friction_model="constant", mu_const=0.1, friction_sign_width=0.3)),
+    ("herringbone_marine", dict(friction_sign_width=0.05)),
     # hypoid (14 DOF): built-in mean-point geometry; a tooth-contact table whose contact point,
     # major axis, radii, stiffness and unloaded error vary over the engagement
     ("hypoid", dict()),  # mixed friction
     ("hypoid", dict(friction_model="xu", backlash=20e-6)),
     ("hypoid", dict(tca_file=str(HYPOID_TCA), friction_model="constant", mu_const=0.1)),
     ("hypoid", dict(tca_file=str(HYPOID_TCA), friction_model="mixed", backlash=10e-6)),
+    ("hypoid", dict(friction_model="constant", mu_const=0.1, friction_sign_width=0.2)),
 ]
 
 
@@ -166,6 +171,11 @@ RUNS = [
     ("te_profile_random", "helical_stickslip", dict(te_model="profile_random", te_amplitude=3e-6), 3e-3,
      1e-3, 3e-3),
     ("stiffness_potential_energy", "helical_hshl", dict(), 1e-3, 5e-5, 2e-4),
+    ("friction_sign_regularised", "helical_stickslip", dict(friction_model="constant", mu_const=0.1,
+                                                            friction_sign_width=0.2), 3e-3, 5e-5, 2e-4),
+    # the table is linear in its SR coordinate between nodes: mu has kinks along SR that RK4 steps
+    # over (not located); x_pinion, moved by friction only, agrees to 1.7e-4 of its rms
+    ("friction_ehl", "helical_hshl", dict(friction_model="ehl"), 1e-3, 3e-4, 2e-4),
     ("stiffness_fourier_herringbone", "herringbone_marine", dict(), 3e-3, 5e-5, 2e-4),
     # at 40 steps per period: the speed-PI drive starts saturated here (set-point 0, speed 100 rad/s)
     # and the kink of its torque limit is not located, so this case converges at first order

@@ -15,7 +15,7 @@ def quick(tmp_path_factory):
     out = tmp_path_factory.mktemp("sweep")
     args = runner.default_args(out=str(out), quick=True, no_progress=True, workers=2)
     for k, v in dict(omega_min=None, omega_max=None, omega_step=None, transient_periods=None,
-                     record_periods=None, samples_per_period=64, friction="xu", set=[]).items():
+                     record_periods=None, samples_per_period=64, friction="xu", set=[], mirror=True).items():
         setattr(args, k, v)
     return out, sw.run(args)
 
@@ -80,6 +80,46 @@ def test_hysteresis_band_recomputed_from_the_saved_curves(quick):
             assert h["jump_down_sweep_omega"] == pytest.approx(down)
         if up is not None and down is not None:
             assert h["band"] == pytest.approx(up - down, abs=1e-12)
+
+
+def test_findings_recomputed_from_the_saved_curves(quick):
+    """The findings list (our damping reading and the source study's, c = xi sqrt(k m)) from the
+    saved chains: bands by the independent loop above, friction ratios by hand."""
+    out, s = quick
+    fr = s["friction_model_with_friction"]
+    F = s["findings"]
+    assert all(set(f) == {"seed", "finding", "model", "value", "reproduced", "why"} for f in F)
+    jumps = [f for f in F if f["finding"].startswith("primary resonance")]
+    assert [f["model"]["damping_convention"] for f in jumps] == ["two_xi", "xi"]
+    for f, prefix in zip(jumps, ("", "mirror_")):
+        ref = _hysteresis(_chain(out, prefix + "none_up"), _chain(out, prefix + "none_down"), s["jump_fraction"],
+                          s["differ_fraction"])
+        if ref is None:
+            assert f["value"]["band"] is None and f["reproduced"] is False
+        else:
+            up, down = ref
+            assert f["value"]["jump_up"] == pytest.approx(up) and f["value"]["band"] == pytest.approx(up - down)
+            assert f["reproduced"] == (abs(up - 0.89) <= 0.03)
+    # the source study's reading reproduces the jump and the band (measured 0.8825 / 0.05)
+    assert jumps[1]["reproduced"] is True and 0.03 <= jumps[1]["value"]["band"] <= 0.065
+    # amplitude reduction by friction in the low band: mean ratio over the up sweep, by hand
+    low = [f for f in F if "low" in f["finding"]][0]
+    a = {r["omega"]: r["Delta_pp"] for r in _chain(out, "none_up")}
+    b = {r["omega"]: r["Delta_pp"] for r in _chain(out, f"{fr}_up")}
+    ratio = np.mean([b[o] / a[o] for o in a if o < 0.89])
+    assert low["value"]["mean_ratio_friction_over_none"] == pytest.approx(ratio, rel=1e-9)
+    assert low["reproduced"] == (ratio < 0.95)
+    assert (out / "mirror_flank.png").exists()
+
+
+def test_default_grid_resolves_the_flank():
+    args = runner.default_args(quick=False)
+    cfg = sw.config(args)
+    g = np.array(cfg["omegas"])
+    fl = g[(g >= 0.8 - 1e-9) & (g <= 0.96 + 1e-9)]
+    assert np.max(np.diff(fl)) <= 0.005 + 1e-12 and fl[0] == pytest.approx(0.8) and fl[-1] == pytest.approx(0.96)
+    assert np.max(np.diff(g)) == pytest.approx(0.02) and g[0] == pytest.approx(0.3) and g[-1] == pytest.approx(2.0)
+    assert cfg["mirror_omegas"][0] == pytest.approx(0.8) and len(cfg["mirror_omegas"]) == 33
 
 
 def test_sweeps_are_sequential_up_and_down(quick):
@@ -169,3 +209,55 @@ def test_sweep_on_the_24dof_model(tmp_path):
     rows = [r for r in runner.read_csv(out / "sweep.csv") if r["chain"] == "none_up" and abs(r["omega"] - 0.3) < 1e-9]
     static = s["static_normal_deflection_m"] / s["B_m"]
     assert rows[0]["Delta_mean"] == pytest.approx(static, rel=0.1)
+
+
+def test_contact_deflection_of_a_tilted_24dof_pinion():
+    """deflections(): with 6-DOF bodies the lowest deflection of the contacts in mesh, not the
+    mid-face value, sets the contact state.  A pure tilt alpha of the left pinion half (thx: a
+    rotation about -x of the mesh frame, like the x DOF) moves its contact point
+    r = (r_b1, T1A + s, b) along the normal n = (0, cos b_b, h sin b_b) by
+    -alpha (r x n)_x = -alpha ((T1A + s) h sin b_b - b cos b_b) (hand value); the right half stays at 0."""
+    from gearmesh_fmu import kernel as K
+    from gearmesh_fmu.model import build_model, contact_positions
+    from gearmesh_fmu.parameters import resolve
+    m = build_model(resolve("herringbone_marine_24dof", overrides={"te_model": "none", "n_slices": 5}))
+    g = m.geo
+    th = np.linspace(0.0, 3.0 * g.p_bt / g.r_b1, 301)
+    alpha = 2e-5
+    res = {"phi_pinion": th}
+    for j, d in enumerate(m.dof_names):
+        res[f"q_{d}"] = m.ratio[j] * th + (alpha if d == "thx_pinion_L" else 0.0)
+    df = sw.deflections(res, m)
+    s, _ = contact_positions(m, th)
+    act = (s >= 0.0) & (s <= g.g_alpha)
+    left = m.ci[:, K.CI_HALF] == 0
+    cb, sb = math.cos(g.beta_b), math.sin(g.beta_b)
+    hand = m.cs[:, K.CS_H]
+    d_hand = np.where(left, -alpha * ((g.T1A + s) * hand * sb - m.cs[:, K.CS_B] * cb), 0.0)
+    lo = np.where(act, d_hand, np.inf).min(axis=1)
+    hi = np.where(act, d_hand, -np.inf).max(axis=1)
+    np.testing.assert_allclose(df["contact_min"], lo, rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(df["contact_spread"], hi - lo, rtol=1e-9, atol=1e-15)
+    assert df["contact_min"].min() < df["halves"].min() - 0.1 * alpha * g.b  # the edge lies below the mid-face value
+
+
+def test_sweep_24dof_friction_and_states_from_the_csv(tmp_path):
+    """--dofs 24, summary.json: the friction effect of the low band and every point's contact
+    state recomputed from sweep.csv (independent of _friction_effect() / classify())."""
+    out = tmp_path / "sweep24f"
+    args = runner.default_args(out=str(out), quick=True, no_progress=True, workers=2)
+    for k, v in dict(omega_min=0.3, omega_max=0.4, omega_step=0.1, transient_periods=20, record_periods=10,
+                     samples_per_period=32, friction="constant", set=["mu_const=0.3"], dofs=24).items():
+        setattr(args, k, v)
+    s = sw.run(args)
+    rows = runner.read_csv(out / "sweep.csv")
+    for d in ("up", "down"):
+        a = {round(r["omega"], 8): r["Delta_pp"] for r in rows if r["chain"] == f"none_{d}"}
+        b = {round(r["omega"], 8): r["Delta_pp"] for r in rows if r["chain"] == f"constant_{d}"}
+        ratio = np.mean([b[o] / a[o] for o in a if o < 0.89])
+        assert s["friction_effect"]["low (Omega < 0.89)"][d]["mean_ratio"] == pytest.approx(ratio, rel=1e-12)
+    B2 = s["backlash_2B_m"]
+    for r in rows:
+        dm = r["delta_min_m"]
+        assert r["state"] == ("no_impact" if dm >= 0 else "single_sided_impact" if dm >= -B2 else "double_sided_impact")
+        assert 0.0 <= r["contact_spread_max_m"] < 0.05 * B2  # tilts spread the deflection along the lines, slightly
