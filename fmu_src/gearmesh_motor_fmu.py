@@ -26,9 +26,7 @@ try:  # unique per FMU inside the FMU (pythonfmu shares sys.modules between FMUs
 except ImportError:  # running from the source tree
     _common = importlib.import_module("_gmfmu_common")
 
-Fmi2Slave = _common.GuardedSlave  # pythonfmu's loader looks for "class X(Fmi2Slave):"
 guarded = _common.guarded
-FmuConfigError = _common.FmuConfigError
 
 MODE_CODES = ("speed_pi", "torque_ramp")
 MOTOR_PARAMETERS = ("w_start", "w_end", "t_ramp_start", "t_ramp_end", "kp", "ki", "tau_max",
@@ -42,7 +40,8 @@ def _laws():
     return _common.pure(drives.pi_drive), _common.pure(drives.ramp), _common.pure(drives.pi_sample)
 
 
-class Motor(Fmi2Slave):
+# the slave is the only class bound at the top level of this script (see _gmfmu_common._SlaveOnce)
+class Motor(_common.GuardedSlave):
     author = "gearmesh_fmu"
     description = ("Drive motor: digital speed controller (sampled speed, first-order filter, PI "
                    "with anti-windup, torque limit and constant power above w_base, torque held "
@@ -58,15 +57,15 @@ class Motor(Fmi2Slave):
             self.add_parameter(PARAMETERS[name])
         self.add_input("w", "rad/s", "Speed the controller measures (the motor rotor: GearMesh.w_input)")
         self.add_output("tau", "N.m", "Drive torque on the rotor; at a sample instant computed from w "
-                        "at the same time, held until the next sample", getter=self._tau,
+                        "at the same time, held until the next sample", getter=lambda s: s._tau(),
                         depends_on=("w",))
         self.add_output("w_set", "rad/s", "Speed set-point of the ramp at the current time",
-                        getter=self._w_set)
+                        getter=lambda s: s._w_set())
         self.add_output("integ", "rad", "PI integrator state (integral of the speed error), after "
-                        "the sample at the current time", getter=lambda: self._state()[2],
+                        "the sample at the current time", getter=lambda s: s._state()[2],
                         depends_on=("w",))
         self.add_output("w_filtered", "rad/s", "Filtered measured speed of the sampled controller, "
-                        "after the sample at the current time", getter=lambda: self._state()[1],
+                        "after the sample at the current time", getter=lambda s: s._state()[1],
                         depends_on=("w",))
         self._integ = 0.0
         self._wf = 0.0
@@ -138,7 +137,7 @@ class Motor(Fmi2Slave):
         _common.check_bundled_package(self)
         p = self.coerced_parameters()
         if p["t_ramp_end"] < p["t_ramp_start"]:
-            raise FmuConfigError(
+            raise _common.FmuConfigError(
                 f"parameter 't_ramp_end' = {p['t_ramp_end']!r} is invalid: expected a number "
                 f">= t_ramp_start = {p['t_ramp_start']!r} s")
         self._pi, self._ramp, self._sample = _laws()

@@ -86,14 +86,19 @@ RP_NAMES = (
     "T_drive", "T_drive_start", "w_start", "w_end", "t0", "t1", "kp", "ki", "tau_max", "w_base",
     "load_tau0", "load_c1", "load_c2", "load_ramp", "k_scale", "pe_s0", "pe_ds", "t_tol", "v_tol",
     "dte_r1", "dte_r2", "stag0", "stag1", "ts_drive", "tf_drive",
+    # runaway limits (limits.set_runaway_limits; 0 = off): |mesh deflection| of a contact in mesh,
+    # work per nominal step (the per-DOF speed and displacement limits are rows of dofv)
+    "d_lim", "work_lim",
+    # step bound of the load law (limits.load_step_constant; 0 = off): h <= load_hk / |c1 + 2 c2 |w||
+    "load_hk",
 )
 (RP_R_B1, RP_R_B2, RP_P_BT, RP_G_ALPHA, RP_T1A, RP_T1T2, RP_CB, RP_SB, RP_TAU0,
  RP_K_U, RP_DL, RP_C_PER_K, RP_B2, RP_K_FOURIER, RP_MU_S, RP_KAPPA,
  RP_T_DRIVE, RP_T_DRIVE_START, RP_W_START, RP_W_END, RP_T0, RP_T1, RP_KP, RP_KI, RP_TAU_MAX, RP_W_BASE,
  RP_LOAD_TAU0, RP_LOAD_C1, RP_LOAD_C2, RP_LOAD_RAMP, RP_K_SCALE, RP_PE_S0, RP_PE_DS, RP_T_TOL, RP_V_TOL,
- RP_DTE_R1, RP_DTE_R2, RP_STAG0, RP_STAG1, RP_TS, RP_TF) = range(41)
+ RP_DTE_R1, RP_DTE_R2, RP_STAG0, RP_STAG1, RP_TS, RP_TF, RP_D_LIM, RP_WORK_LIM, RP_LOAD_HK) = range(44)
 N_RP = len(RP_NAMES)
-assert N_RP == RP_TF + 1
+assert N_RP == RP_LOAD_HK + 1
 
 # ---- per-contact static columns (cs[], ci[]) and mode columns
 CS_WSHIFT, CS_H, CS_STAG, CS_B, CS_NU, CS_WK, CS_XI, CS_SPARE, CS_FRAC = range(9)
@@ -169,7 +174,10 @@ MODEL_ARRAYS = ("ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, sk
 WORK_ARRAYS = ("cw, aux, Aw, idx, gcur, gw, gs").split(", ")
 RK_K1, RK_OUT = 0, 1  # rows of the RK4 stage array (_rk4)
 QV_TOT, QV_MESH, QV_FRIC = range(3)  # rows nc + QV_* of gs: generalised forces (total, mesh normal, friction)
-DV_MINV, DV_RATIO, DV_WDR, DV_WLD = range(4)  # rows of dofv: 1/mass, rigid-rotation ratio, drive and load weights
+# rows of dofv: 1/mass, rigid-rotation ratio, drive and load weights, and the runaway limits of
+# each DOF (0 = none): |velocity| (spins: the tip-speed limit) and |deviation phi| (translations, tilts)
+DV_MINV, DV_RATIO, DV_WDR, DV_WLD, DV_VLIM, DV_QLIM = range(6)
+N_DV = 6
 
 
 @njit(cache=True)
@@ -190,7 +198,9 @@ def work_arrays(ip, cs, gtab, ginfo):
         if gtab.shape[1] > GT_SC:
             for j in range(n):
                 gcur[g, GV_SC, j] = gtab[off, GT_SC, j]
-    return (np.zeros((nc, N_CW)), np.zeros(N_AX), np.zeros((nc + 1, nc)), np.zeros(nc, dtype=np.int64),
+    # Aw: the stick matrix, then its factor and three work vectors side by side (stick_solve); the
+    # right-hand side and then the solution in the last row
+    return (np.zeros((nc, N_CW)), np.zeros(N_AX), np.zeros((nc + 1, 2 * nc + 3)), np.zeros(nc, dtype=np.int64),
             gcur, np.zeros((G, N_GW)), np.zeros((nc + 3, n)))
 
 
@@ -592,7 +602,7 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, s
                 for j in range(n):
                     s_ += gs[a_, j] * gs[b_, j] * dofv[DV_MINV, j]
                 Aw[a_, b_] = s_
-        _solve_inplace(Aw, nst)
+        stick_solve(Aw, nst)
         for a_ in range(nst):
             ca = idx[a_]
             f = Aw[nc, a_]
@@ -723,33 +733,129 @@ def output_aggregates(y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv,
     aux[AX_ESTR] = Estr
 
 
+#: pivots of the stick matrix below this fraction of its largest diagonal count as zero (dependent
+#: stuck contacts); round-off leaves ~1e-16, near-coincident but distinct contacts ~(spacing/arm)^2
+STICK_RCOND = 1e-10
+
+
 @njit(cache=True)
-def _solve_inplace(A, n):
-    """Gaussian elimination with partial pivoting on the leading n x n block of A; the right-hand
-    side b and then the solution are the last row of A."""
-    nb = A.shape[0] - 1
-    for col in range(n):
-        piv = col
-        big = abs(A[col, col])
-        for r in range(col + 1, n):
-            if abs(A[r, col]) > big:
-                big = abs(A[r, col]); piv = r
-        if piv != col:
-            for cc in range(n):
-                tmp = A[col, cc]; A[col, cc] = A[piv, cc]; A[piv, cc] = tmp
-            tmp = A[nb, col]; A[nb, col] = A[nb, piv]; A[nb, piv] = tmp
-        d = A[col, col]
-        for r in range(col + 1, n):
-            fct = A[r, col] / d
-            if fct != 0.0:
-                for cc in range(col, n):
-                    A[r, cc] -= fct * A[col, cc]
-                A[nb, r] -= fct * A[nb, col]
-    for r in range(n - 1, -1, -1):
-        acc = A[nb, r]
-        for cc in range(r + 1, n):
-            acc -= A[r, cc] * A[nb, cc]
-        A[nb, r] = acc / A[r, r]
+def stick_solve(Aw, n):
+    """Stick forces of n stuck contacts: the minimum-norm least-squares solution f = A^+ b of
+    A f = b, A = Aw[:n, :n] (symmetric positive semi-definite), b and then f the last row of Aw
+    (Aw[nc, :n]); returns the rank.
+
+    A = G M^-1 G^T (rows of G: the stuck contacts' friction vectors g_c) has rank <= the number of
+    independent g_c: the g_c of one mesh group lie in the span of its few group vectors, so more
+    stuck contacts than that (e.g. every contact of a start from rest), or the mirrored twins of a
+    herringbone, make A singular and Gaussian elimination gave inf/NaN forces.  The bodies feel
+    only G^T f, which is determined; the split among dependent contacts is not (rigid contacts):
+    the minimum-norm split is taken.  Method: Cholesky with diagonal pivoting (left-looking),
+    A ~ L L^T, stopping at pivots below STICK_RCOND of the largest diagonal (rank r); full rank:
+    two triangular solves; else f = L (L^T L)^-2 L^T b.  Work space: Aw[:, nc:2nc] holds L,
+    Aw[:, 2nc] the remaining diagonal (-1 once pivoted), Aw[:, 2nc+1] a vector, Aw[:, 2nc+2] the
+    pivot order; A itself is overwritten only in the rank-deficient case (by L^T L).
+    """
+    if n <= 0:
+        return 0
+    nc = Aw.shape[0] - 1
+    L0 = nc
+    D = 2 * nc
+    V = 2 * nc + 1
+    PV = 2 * nc + 2
+    dmax = 0.0
+    for i in range(n):
+        Aw[i, D] = Aw[i, i]
+        if Aw[i, i] > dmax:
+            dmax = Aw[i, i]
+    if not dmax > 0.0:
+        for i in range(n):
+            Aw[nc, i] = 0.0
+        return 0
+    tol = STICK_RCOND * dmax
+    r = 0
+    while r < n:
+        p = -1
+        best = tol
+        for i in range(n):
+            if Aw[i, D] > best:
+                best = Aw[i, D]
+                p = i
+        if p < 0:
+            break
+        sp = math.sqrt(Aw[p, D])
+        Aw[r, PV] = p
+        for i in range(n):
+            if Aw[i, D] < 0.0:  # pivoted before: L is zero there from this column on
+                Aw[i, L0 + r] = 0.0
+                continue
+            acc = Aw[i, p]
+            for k in range(r):
+                acc -= Aw[i, L0 + k] * Aw[p, L0 + k]
+            Aw[i, L0 + r] = acc / sp
+        Aw[p, L0 + r] = sp
+        Aw[p, D] = -1.0
+        for i in range(n):
+            if Aw[i, D] >= 0.0:
+                d = Aw[i, D] - Aw[i, L0 + r] * Aw[i, L0 + r]
+                Aw[i, D] = d if d > 0.0 else 0.0
+        r += 1
+    if r == n:
+        # L is lower triangular in pivot order: L z = b forward, then L^T f = z backward
+        for k in range(r):
+            pk = int(Aw[k, PV])
+            acc = Aw[nc, pk]
+            for j in range(k):
+                acc -= Aw[pk, L0 + j] * Aw[j, V]
+            Aw[k, V] = acc / Aw[pk, L0 + k]
+        for k in range(r - 1, -1, -1):
+            pk = int(Aw[k, PV])
+            acc = Aw[k, V]
+            for j in range(k + 1, r):
+                pj = int(Aw[j, PV])
+                acc -= Aw[pj, L0 + k] * Aw[nc, pj]
+            Aw[nc, pk] = acc / Aw[pk, L0 + k]
+        return r
+    # rank-deficient: M = L^T L (r x r, positive definite) into Aw[:r, :r], Cholesky M = R R^T
+    for j in range(r):
+        for k in range(j + 1):
+            acc = 0.0
+            for i in range(n):
+                acc += Aw[i, L0 + j] * Aw[i, L0 + k]
+            Aw[j, k] = acc
+    for j in range(r):
+        acc = Aw[j, j]
+        for k in range(j):
+            acc -= Aw[j, k] * Aw[j, k]
+        rjj = math.sqrt(acc) if acc > 0.0 else 1e-300
+        Aw[j, j] = rjj
+        for i in range(j + 1, r):
+            acc = Aw[i, j]
+            for k in range(j):
+                acc -= Aw[i, k] * Aw[j, k]
+            Aw[i, j] = acc / rjj
+    # c = L^T b, then M^-1 twice, then f = L w
+    for k in range(r):
+        acc = 0.0
+        for i in range(n):
+            acc += Aw[i, L0 + k] * Aw[nc, i]
+        Aw[k, V] = acc
+    for rep in range(2):
+        for i in range(r):  # R y = c
+            acc = Aw[i, V]
+            for k in range(i):
+                acc -= Aw[i, k] * Aw[k, V]
+            Aw[i, V] = acc / Aw[i, i]
+        for i in range(r - 1, -1, -1):  # R^T x = y
+            acc = Aw[i, V]
+            for k in range(i + 1, r):
+                acc -= Aw[k, i] * Aw[k, V]
+            Aw[i, V] = acc / Aw[i, i]
+    for i in range(n):
+        acc = 0.0
+        for k in range(r):
+            acc += Aw[i, L0 + k] * Aw[k, V]
+        Aw[nc, i] = acc
+    return r
 
 
 @njit(cache=True)
@@ -1156,6 +1262,36 @@ COUT_NAMES = ("F", "f_pinion", "v_s", "mu", "s", "stuck", "lambda", "pair")
 
 
 @njit(cache=True)
+def runaway(y, ip, rp, dofv, cw, mi, work, nominal):
+    """Runaway check, once per step of ``advance`` (limits.py; a limit of 0 is off): 1 a speed
+    beyond its DOF's limit (dofv[DV_VLIM]: the tip speed on the spins), 2 a displacement -- a DOF's
+    deviation beyond dofv[DV_QLIM] (bearings, tilts) or the normal deflection of a contact in mesh
+    beyond RP_D_LIM (one module plus the backlash) --, 3 the work of the call: more than
+    RP_WORK_LIM steps (and event-location iterations, each an RK4 step too) per nominal step beyond
+    the slice entries/exits and output rows (``work`` such steps over ``nominal`` nominal steps
+    elapsed); 0 none.  cw holds the evaluation at y."""
+    n = ip[IP_NDOF]
+    ov = 1 + n
+    for j in range(n):
+        lim = dofv[DV_VLIM, j]
+        if lim > 0.0 and abs(y[ov + j]) > lim:
+            return 1
+    for j in range(n):
+        lim = dofv[DV_QLIM, j]
+        if lim > 0.0 and abs(y[1 + j]) > lim:
+            return 2
+    dl = rp[RP_D_LIM]
+    if dl > 0.0:
+        for c in range(cw.shape[0]):
+            if mi[c, MI_ACTIVE] != 0 and abs(cw[c, CW_DEL]) > dl:
+                return 2
+    wl = rp[RP_WORK_LIM]
+    if wl > 0.0 and work > wl * (1.0 + nominal):
+        return 3
+    return 0
+
+
+@njit(cache=True)
 def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, st, ext, out, cout, t_out_next, dt_out,
             want_contacts):
     """Integrate from t to t_stop (inputs ext held constant).
@@ -1163,7 +1299,7 @@ def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evp
     Rows are written to ``out`` (and contact rows to ``cout`` if want_contacts) at t_out_next,
     t_out_next + dt_out, ...  (dt_out <= 0: no rows).  Stops early when ``out`` is full.
     Returns (t, number of rows written, next output time, status); status 0 ok, 1 buffer full,
-    2 non-finite state.
+    2 non-finite state, 3 runaway (``runaway``: a speed, displacement or the work beyond its limit).
     """
     nc = cs.shape[0]
     nstate = y.shape[0]
@@ -1182,6 +1318,9 @@ def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evp
     sampled = ip[IP_DRIVE] == 1 and rp[RP_TS] > 0.0
     ox = 1 + 2 * ip[IP_NDOF]
     t_samp = y[ox + X_TS0] + y[ox + X_KS] * rp[RP_TS] if sampled else BIG
+    steps0 = st[ST_NSTEPS] + st[ST_NRETRY]  # work: steps and event-location iterations
+    kin0 = st[ST_NKIN]
+    nominal = 0.0  # nominal steps elapsed in this call (for the work limit)
 
     # output at the start time if due
     if dt_out > 0.0 and t_out_next <= t + tiny:
@@ -1197,7 +1336,19 @@ def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evp
     while t < t_stop - tiny:
         if dt_out > 0.0 and n_rows >= n_rows_max:
             return t, n_rows, t_out_next, 1
-        h = min(h_nom, t_stop - t)
+        t_prev = t
+        hb = h_nom
+        if ip[IP_LOAD] != 0 and rp[RP_LOAD_HK] > 0.0:
+            # the load law's own damping d tau / dw = c1 + 2 c2 |w| on the load inertia: resolved
+            # like a mode (its rate grows with the speed; limits.check_step refuses it up front
+            # where it is known to beat the nominal step)
+            wl = 0.0
+            for j in range(ip[IP_NDOF]):
+                wl += dofv[DV_WLD, j] * y[1 + ip[IP_NDOF] + j]
+            dtl = abs(rp[RP_LOAD_C1] + 2.0 * rp[RP_LOAD_C2] * abs(wl))
+            if dtl * hb > rp[RP_LOAD_HK]:
+                hb = rp[RP_LOAD_HK] / dtl
+        h = min(hb, t_stop - t)
         if dt_out > 0.0 and t_out_next - t < h:
             h = max(t_out_next - t, tiny)
         if t_samp - t < h:
@@ -1298,6 +1449,10 @@ def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evp
         for i in range(nstate):
             if not math.isfinite(y[i]):
                 return t, n_rows, t_out_next, 2
+        nominal += (t - t_prev) / hb
+        if runaway(y, ip, rp, dofv, cw, mi, st[ST_NSTEPS] + st[ST_NRETRY] - steps0 - (st[ST_NKIN] - kin0) - n_rows,
+                   nominal):
+            return t, n_rows, t_out_next, 3
         if dt_out > 0.0 and t >= t_out_next - tiny:
             # W holds the evaluation at (t, y) in the current mode
             if n_rows < n_rows_max:

@@ -68,6 +68,9 @@ class Model:
     J_pinion: float = 0.0  # spin inertia of all pinion bodies
     J_gear: float = 0.0
     iso: dict = field(default_factory=dict)
+    # runaway limits per DOF (limits.set_runaway_limits; None or 0 = none): |velocity|, |deviation|
+    vlim: np.ndarray | None = None
+    qlim: np.ndarray | None = None
 
     @property
     def n_contacts(self) -> int:
@@ -94,7 +97,10 @@ class Model:
     def M(self) -> tuple:
         """The model arrays in the kernel's order (kernel.MODEL_ARRAYS), as a tuple for Python
         callers: ``kernel.evaluate(t, y, dy, *model.M, mi, mf, ext, *model.W())``."""
-        dofv = np.ascontiguousarray(np.stack([self.minv, self.ratio, self.wdr, self.wld]))
+        none = np.zeros_like(self.minv)
+        dofv = np.ascontiguousarray(np.stack([self.minv, self.ratio, self.wdr, self.wld,
+                                              none if self.vlim is None else self.vlim,
+                                              none if self.qlim is None else self.qlim]))
         ktab = self.pet if self.ip[K.IP_STIFF] == 1 else self.kco  # the stiffness model's table
         return (self.ip, self.rp, self.cs, self.ci, self.fp, ktab, self.tec, self.fpin, self.fgear,
                 self.evph, dofv, self.sij, self.skc, self.gtab, self.ginfo, self.gsig)
