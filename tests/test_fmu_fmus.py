@@ -471,7 +471,7 @@ def test_ssp_bindings_are_applied_by_ecos_libcosim_and_fmpy(fmus, tmp_path):
     """One SSD that all three hosts apply (issue 14 item 6): ecos applies the bindings as the named
     parameter set 'initialValues' (before, one set name per component: alpha_n_deg read back 20, not
     26), libcosim as each component's first set, fmpy from the explicit parameter set; and ecos ends
-    where libcosim does."""
+    near libcosim (within 5 %, see below)."""
     code = textwrap.dedent(f"""
         import json, sys
         sys.path.insert(0, {str(ROOT)!r})
@@ -489,5 +489,9 @@ def test_ssp_bindings_are_applied_by_ecos_libcosim_and_fmpy(fmus, tmp_path):
     assert ec["GearMesh.alpha_n_deg"] == 26.0 == par["GearMesh"]["alpha_n_deg"]
     assert ec["Load.load_c2"] == par["Load"]["load_c2"] != 0.0
     assert ec["Motor.w_end"] == par["Motor"]["w_end"]
+    # the two masters end together up to their exchange at the first sample: the Motor's sampled
+    # speed controller holds the torque computed from the speed it receives at t = 0 for a whole
+    # sample, and the hosts hand over the initial outputs differently (measured: 0.8 % on Motor.w
+    # and 3.2 % on Load.w after 0.01 s, from rest; bit-identical before the drive was sampled)
     for k in ("Motor.w", "Load.w", "GearMesh.tau_drive"):
-        assert ec[k] == pytest.approx(lc[k], rel=1e-12, abs=1e-15), k
+        assert ec[k] == pytest.approx(lc[k], rel=5e-2, abs=1e-15), k
