@@ -54,8 +54,11 @@ MAX_EXAMPLES = int(os.environ.get("GEARMESH_FUZZ_EXAMPLES", 300))
 #: exploring: GEARMESH_FUZZ_SEED=<n> draws other sets from the same strategy (CI: derandomized)
 FUZZ_SEED = os.environ.get("GEARMESH_FUZZ_SEED")
 MAX_NOMINAL_STEPS = 10000
-#: wall-time budget per set: BUDGET_BASE + BUDGET_PER_PERIOD per requested mesh period
-BUDGET_BASE = 10.0
+#: wall-time budget per set: BUDGET_BASE + BUDGET_PER_PERIOD per requested mesh period (a guard
+#: against runs that never end -- they ran > 60 s or forever -- not a speed measure: it must hold on
+#: a shared, loaded machine, where the slowest legitimate set, the undamped seed-004 run-up with a
+#: 2 m face from rest, took 16 s)
+BUDGET_BASE = 30.0
 BUDGET_PER_PERIOD = 5.0
 RESIDUAL_MAX = 1e-3
 #: pinion speed [rad/s] whose mesh period measures the request of a start from rest
