@@ -25,9 +25,10 @@ Then ``modelDescription.xml`` is post-processed: ``<UnitDefinitions>`` and ``uni
 Real, ``min``/``max`` from the parameter registry, ``<DefaultExperiment>``, and a complete
 ``<ModelStructure>`` (``<Outputs>`` with the true input dependencies and ``<InitialUnknowns>``,
 which pythonfmu omits).  Finally every FMU is checked with ``fmpy.validation.validate_fmu``,
-and the FMUs that run the numba kernel are run once in a fresh process (two 1 ms steps), so that
-the kernel is compiled into numba's on-disk cache for the FMUs' content-addressed package folder
-at build time and not in the user's first process (``--no-warm`` skips this).
+and the FMUs that run the numba kernel are run once in a fresh process (two 1 ms steps), and the
+repository's package once for 2 ms, so that the kernel is compiled into numba's on-disk cache (for
+the FMUs' content-addressed package folder and for this tree) at build time and not in the user's
+first process (``--no-warm`` skips this).
 """
 from __future__ import annotations
 
@@ -67,6 +68,16 @@ _WARM_SCRIPT = """
 import sys
 import fmpy
 fmpy.simulate_fmu(sys.argv[1], stop_time=2e-3, step_size=1e-3, output_interval=1e-3)
+"""
+#: the same for the repository's package (what `gearmesh` imports, and with it the FMUs it runs)
+_WARM_LIBRARY = """
+import warnings
+warnings.simplefilter("ignore")
+from gearmesh_fmu.parameters import resolve
+from gearmesh_fmu.simulation import Simulator
+sim = Simulator(resolve("reference_run", overrides=dict(t_end=2e-3)))
+sim.initialize()
+sim.run()
 """
 
 _BASE = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
@@ -386,6 +397,30 @@ def build_one(model: str, dest: Path, validate: bool = True, verbose: bool = Tru
     return out
 
 
+def source_hash() -> str:
+    """Hash of this tree's package sources (what a build bundles as BUNDLE_HASH)."""
+    sys.path.insert(0, str(SRC))
+    try:
+        common = importlib.import_module("_gmfmu_common")
+    finally:
+        sys.path.remove(str(SRC))
+    return common.package_hash(str(PKG))
+
+
+def bundled_hash(fmu: Path) -> str | None:
+    """BUNDLE_HASH of a built FMU (None if it has none or cannot be read)."""
+    import re
+    try:
+        with zipfile.ZipFile(fmu) as z:
+            for name in z.namelist():
+                if name.startswith("resources/_gmfmu_common") and name.endswith(".py"):
+                    m = re.search(r"BUNDLE_HASH: str \| None = '([0-9a-f]+)'", z.read(name).decode())
+                    return m.group(1) if m else None
+    except (OSError, zipfile.BadZipFile):
+        return None
+    return None
+
+
 def warm_up(fmu: Path, verbose: bool = True, env: dict | None = None) -> float:
     """Run the built FMU for two 1 ms steps in a fresh process (the user's path: fmpy loads it,
     the FMU materialises its bundled package in ~/.cache/gearmesh_fmu/fmu-packages/<hash>/ and
@@ -404,6 +439,22 @@ def warm_up(fmu: Path, verbose: bool = True, env: dict | None = None) -> float:
     return dt
 
 
+def warm_up_library(verbose: bool = True, env: dict | None = None) -> float:
+    """Run the repository's package for 2 ms in a fresh process (cwd = the repository, so that
+    ``gearmesh_fmu`` is this tree's): numba's cache is keyed by the source path, and `gearmesh
+    drivetrain` runs its FMUs on the package it has imported itself, not on their bundled copies."""
+    t0 = time.perf_counter()
+    r = subprocess.run([sys.executable, "-c", _WARM_LIBRARY], capture_output=True, text=True, cwd=str(ROOT),
+                       env=env)
+    dt = time.perf_counter() - t0
+    if r.returncode != 0:
+        tail = (r.stderr or r.stdout).strip().splitlines()[-5:]
+        raise BuildError("the warm-up run of the library failed:\n  " + "\n  ".join(tail))
+    if verbose:
+        print(f"warmed the kernel cache of {PKG} ({dt:.1f} s)")
+    return dt
+
+
 def build_all(dest: str | Path = ROOT / "dist", models=None, validate: bool = True,
               verbose: bool = True, native_layer: bool = True, warm: bool = True) -> dict[str, Path]:
     dest = Path(dest)
@@ -412,6 +463,8 @@ def build_all(dest: str | Path = ROOT / "dist", models=None, validate: bool = Tr
         for m in KERNEL_FMUS:
             if m in built:
                 warm_up(built[m], verbose)
+        if any(m in built for m in KERNEL_FMUS):
+            warm_up_library(verbose)
     return built
 
 

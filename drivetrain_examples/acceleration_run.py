@@ -471,8 +471,12 @@ def plot_result(res, path, detail: dict | None = None, analysis=None, gp: dict |
 def fmu_paths(fmu_dir: str | Path, build: bool = False) -> dict[str, Path]:
     fmu_dir = Path(fmu_dir)
     paths = {m: fmu_dir / f"{m}.fmu" for m in ("Motor", "GearMesh", "Load")}
-    if build or not all(p.is_file() for p in paths.values()):
-        import build_fmu
+    import build_fmu
+    stale = [m for m, p in paths.items() if p.is_file() and build_fmu.bundled_hash(p) != build_fmu.source_hash()]
+    if stale:  # built from other sources (an older tree): their variables may differ from this master's
+        print(f"gearmesh drivetrain: {', '.join(f'{m}.fmu' for m in stale)} in {fmu_dir} were built from other "
+              f"sources than this tree's gearmesh_fmu: rebuilding them", file=sys.stderr)
+    if build or stale or not all(p.is_file() for p in paths.values()):
         build_fmu.build_all(fmu_dir, verbose=False)
     return paths
 

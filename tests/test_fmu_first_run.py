@@ -33,3 +33,19 @@ def test_warm_up_at_build_time_leaves_a_cache_the_first_user_process_loads(fmu_b
         log = _cache_log(paths[name], env)
         assert any("data loaded" in ln for ln in log), (name, log)
         assert not any("data saved" in ln for ln in log), (name, log)  # nothing left to compile
+
+
+def test_library_warm_up_leaves_a_cache_the_main_job_loads(tmp_path):
+    """`gearmesh drivetrain` runs its FMUs on the package it imported itself (this tree), whose
+    numba cache is another one than the FMUs' bundled copy: the build warms it too."""
+    import build_fmu
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba"))
+    build_fmu.warm_up_library(verbose=False, env=env)
+    assert list((tmp_path / "numba").rglob("kernel.advance-*.nbi")), "the warm-up compiled nothing"
+    code = build_fmu._WARM_LIBRARY
+    r = subprocess.run([sys.executable, "-c", code], env=dict(env, NUMBA_DEBUG_CACHE="1"), capture_output=True,
+                       text=True, cwd=str(build_fmu.ROOT), timeout=900)
+    assert r.returncode == 0, r.stderr[-2000:]
+    log = [ln for ln in (r.stdout + r.stderr).splitlines() if "[cache]" in ln and "kernel.advance" in ln]
+    assert any("data loaded" in ln for ln in log), log
+    assert not any("data saved" in ln for ln in log), log
