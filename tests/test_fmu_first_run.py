@@ -49,3 +49,22 @@ def test_library_warm_up_leaves_a_cache_the_main_job_loads(tmp_path):
     log = [ln for ln in (r.stdout + r.stderr).splitlines() if "[cache]" in ln and "kernel.advance" in ln]
     assert any("data loaded" in ln for ln in log), log
     assert not any("data saved" in ln for ln in log), log
+
+
+def test_fmus_built_from_other_sources_are_recognised(fmu_build, tmp_path):
+    """`gearmesh drivetrain` rebuilds dist/*.fmu whose bundled package is not this tree's (their
+    variables may differ from the master's); the check reads the FMU's BUNDLE_HASH."""
+    import re
+    import zipfile
+    import build_fmu
+    _, paths, _ = fmu_build
+    assert build_fmu.bundled_hash(paths["GearMesh"]) == build_fmu.source_hash()
+    other = tmp_path / "GearMesh.fmu"
+    with zipfile.ZipFile(paths["GearMesh"]) as zin, zipfile.ZipFile(other, "w") as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename.startswith("resources/_gmfmu_common") and item.filename.endswith(".py"):
+                data = re.sub(rb"BUNDLE_HASH: str \| None = '[0-9a-f]+'", b"BUNDLE_HASH: str | None = '0123456789abcdef'",
+                              data)
+            zout.writestr(item, data)
+    assert build_fmu.bundled_hash(other) == "0123456789abcdef" != build_fmu.source_hash()
