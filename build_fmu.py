@@ -326,12 +326,7 @@ def _finish_fmu(fmu: Path, meta: dict, model: str, module: str, native_layer: bo
 
 def _stage(model: str, staging: Path) -> tuple[Path, list[Path], str]:
     script, suffix = FMUS[model]
-    sys.path.insert(0, str(SRC))
-    try:
-        common = importlib.import_module("_gmfmu_common")
-    finally:
-        sys.path.remove(str(SRC))
-    bundle_hash = common.package_hash(str(PKG))
+    bundle_hash = source_hash()
     helper_name = f"_gmfmu_common_{suffix}"
     text = (SRC / "_gmfmu_common.py").read_text()
     marker = "BUNDLE_HASH: str | None = None"

@@ -472,7 +472,8 @@ def fmu_paths(fmu_dir: str | Path, build: bool = False) -> dict[str, Path]:
     fmu_dir = Path(fmu_dir)
     paths = {m: fmu_dir / f"{m}.fmu" for m in ("Motor", "GearMesh", "Load")}
     import build_fmu
-    stale = [m for m, p in paths.items() if p.is_file() and build_fmu.bundled_hash(p) != build_fmu.source_hash()]
+    here = build_fmu.source_hash()
+    stale = [m for m, p in paths.items() if p.is_file() and build_fmu.bundled_hash(p) != here]
     if stale:  # built from other sources (an older tree): their variables may differ from this master's
         print(f"gearmesh drivetrain: {', '.join(f'{m}.fmu' for m in stale)} in {fmu_dir} were built from other "
               f"sources than this tree's gearmesh_fmu: rebuilding them", file=sys.stderr)
