@@ -91,17 +91,20 @@ RP_NAMES = (
     "d_lim", "work_lim",
     # step bound of the load law (limits.load_step_constant; 0 = off): h <= load_hk / |c1 + 2 c2 |w||
     "load_hk",
+    # stick_model elastic: Stribeck speed of the slip law (mu_s -> the sliding law; 0 = none)
+    "stribeck_v",
 )
 (RP_R_B1, RP_R_B2, RP_P_BT, RP_G_ALPHA, RP_T1A, RP_T1T2, RP_CB, RP_SB, RP_TAU0,
  RP_K_U, RP_DL, RP_C_PER_K, RP_B2, RP_K_FOURIER, RP_MU_S, RP_KAPPA,
  RP_T_DRIVE, RP_T_DRIVE_START, RP_W_START, RP_W_END, RP_T0, RP_T1, RP_KP, RP_KI, RP_TAU_MAX, RP_W_BASE,
  RP_LOAD_TAU0, RP_LOAD_C1, RP_LOAD_C2, RP_LOAD_RAMP, RP_K_SCALE, RP_PE_S0, RP_PE_DS, RP_T_TOL, RP_V_TOL,
- RP_DTE_R1, RP_DTE_R2, RP_STAG0, RP_STAG1, RP_TS, RP_TF, RP_D_LIM, RP_WORK_LIM, RP_LOAD_HK) = range(44)
+ RP_DTE_R1, RP_DTE_R2, RP_STAG0, RP_STAG1, RP_TS, RP_TF, RP_D_LIM, RP_WORK_LIM, RP_LOAD_HK, RP_STRIBECK_V) = range(45)
 N_RP = len(RP_NAMES)
-assert N_RP == RP_LOAD_HK + 1
+assert N_RP == RP_STRIBECK_V + 1
 
 # ---- per-contact static columns (cs[], ci[]) and mode columns
-CS_WSHIFT, CS_H, CS_STAG, CS_B, CS_NU, CS_WK, CS_XI, CS_SPARE, CS_FRAC = range(9)
+CS_WSHIFT, CS_H, CS_STAG, CS_B, CS_NU, CS_WK, CS_XI, CS_KT, CS_FRAC = range(9)
+# CS_KT: the tangential (bristle) stiffness of the contact, stick_model elastic (model.bristle_stiffness)
 N_CS = 9
 # hypoid cells: CS_XI = the cell's load centroid on the ellipse's major axis (in semi-axes), CS_FRAC
 # = its share of the ellipse's load (the radii of curvature are per group, row GT_SC of gtab)
@@ -130,8 +133,8 @@ N_OD = 8
 
 # ---- per-contact work columns
 (CW_F, CW_F1, CW_MU, CW_VS, CW_DEL, CW_DDEL, CW_K, CW_A, CW_B, CW_LAM, CW_S, CW_FE,
- CW_G, CW_PAIR, CW_G0, CW_G1, CW_G2) = range(17)
-N_CW = 17
+ CW_G, CW_PAIR, CW_G0, CW_G1, CW_G2, CW_EB) = range(18)
+N_CW = 18  # CW_EB: the bristle's elastic energy k_t z^2 / 2 (stick_model elastic, in its elastic mode)
 
 # ---- aggregated quantities aux[]
 (AX_S, AX_SF, AX_M1, AX_M2, AX_FMX, AX_PF, AX_PDM, AX_PEX, AX_MUM, AX_LAMM, AX_NC, AX_NST,
@@ -393,6 +396,17 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, s
     # stick_model pair_crossing (IP_STICK 2): no constraint; the reversals of each tooth pair's
     # reference slice (the middle one) are located and counted (apply_state_events)
     pcross = ip[IP_STICK] == 2
+    # stick_model elastic (IP_STICK 3): a contact in its stuck mode carries a tangential spring
+    # (bristle) of deflection z = y[oz + c], z' = v_s, friction f = -(k_t z + c_t v_s), c_t = c_per_k
+    # k_t; slip contacts slide in their stored direction with the sliding law raised towards mu_s
+    # below the Stribeck speed v_st: mu + (mu_s - mu) exp(-(v_s / v_st)^2)
+    elastic = ip[IP_STICK] == 3
+    oz = ox + N_EXTRA
+    nel = 0
+    if elastic:
+        for c in range(nc):
+            dy[oz + c] = 0.0
+    vst = rp[RP_STRIBECK_V]
     nref = ip[IP_N] // 2
     vtol = rp[RP_V_TOL]
     # per-evaluation constants (scalars, so that the per-contact code below touches no extra arrays)
@@ -531,24 +545,38 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, s
                 cw[c, CW_G0] = min(-dlt, dlt + B2)
             cw[c, CW_G1] = BIG
             cw[c, CW_G2] = BIG
-            if mi[c, MI_STUCK] != 0:
+            if elastic and mi[c, MI_STUCK] != 0:
+                # the bristle: its spring energy is in E_elastic (CW_EB), only its damping dissipates
+                kt = cs[c, CS_KT]
+                z = y[oz + c]
+                f1 = -(kt * z + cpk * kt * vs)
+                Pf += cpk * kt * vs * vs
+                dy[oz + c] = vs
+                cw[c, CW_EB] = 0.5 * kt * z * z
+                cw[c, CW_G2] = rp[RP_MU_S] * aF - abs(f1) if aF > 0.0 else -1.0
+                nel += 1
+            elif mi[c, MI_STUCK] != 0:
                 idx[nst] = c
                 nst += 1
                 f1 = 0.0  # solved below
             else:
-                if freeze != 0:
+                if freeze != 0 or elastic:
                     d = mf[c, MF_SDIR]
                 else:
                     d = friction_direction(vs, seps)  # sgn(vs), or tanh(vs/eps) (friction_sign_width)
+                if elastic and vst > 0.0:
+                    mu += (rp[RP_MU_S] - mu) * math.exp(-(vs / vst) * (vs / vst))
                 f1 = -d * mu * aF
                 pw = f1 * vs
                 Pf -= pw
+                if elastic:
+                    cw[c, CW_EB] = 0.0
                 if watch:
                     gv = vs * mf[c, MF_SDIR] + vtol
                     if pcross and freeze == 0 and ci[c, CI_SLICE] != nref:
                         gv = BIG
                     cw[c, CW_G1] = gv
-                    if gv < 0.0 and freeze == 0 and not pcross:
+                    if gv < 0.0 and freeze == 0 and not pcross and not elastic:
                         idx[nc - 1 - npend] = c
                         npend += 1
             cw[c, CW_F] = F; cw[c, CW_F1] = f1; cw[c, CW_MU] = mu; cw[c, CW_VS] = vs
@@ -647,7 +675,7 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, s
 
     aux[AX_SF] = SF
     aux[AX_PF] = Pf; aux[AX_PDM] = Pdm; aux[AX_PEX] = Pex
-    aux[AX_NST] = nst; aux[AX_TD] = Td; aux[AX_TL] = Tl; aux[AX_WD] = wd; aux[AX_WL] = wl
+    aux[AX_NST] = nst + nel; aux[AX_TD] = Td; aux[AX_TL] = Tl; aux[AX_WD] = wd; aux[AX_WL] = wl
 
 
 @njit(cache=True)
@@ -674,12 +702,12 @@ def drive_sample(t, y, ip, rp, dofv):
 @njit(cache=True)
 def mesh_energy(cw):
     """Elastic energy of the mesh springs, sum 1/2 k g^2 = sum 1/2 F_e^2 / k (inactive contacts
-    have k = 0)."""
+    have k = 0), and of the bristles of stick_model elastic (1/2 k_t z^2, CW_EB)."""
     E = 0.0
     for c in range(cw.shape[0]):
         k = cw[c, CW_K]
         if k > 0.0:
-            E += 0.5 * cw[c, CW_FE] * cw[c, CW_FE] / k
+            E += 0.5 * cw[c, CW_FE] * cw[c, CW_FE] / k + cw[c, CW_EB]
     return E
 
 
@@ -1092,6 +1120,17 @@ def _stick_trial_ok(rp, mi, cw):
 
 
 @njit(cache=True)
+def _slip_direction(elastic, f, vs):
+    """Sliding direction after a stick release: that of impending slip (against the stick force f);
+    for the elastic model that of the sliding speed where it is not 0 -- a bristle whose load limit
+    mu_s |F| falls below its force while it unloads (v_s against the impending slip) breaks and the
+    contact slides the way it moves (else it would re-stick at once, and again)."""
+    if elastic and vs != 0.0:
+        return 1.0 if vs > 0.0 else -1.0
+    return -1.0 if f > 0.0 else 1.0
+
+
+@njit(cache=True)
 def settle_stuck(t, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs, dy, st):
     """Active-set loop of SPEC 7: release the worst offender (|f| >= mu_s |F|, or F = 0) and
     re-solve until every stuck contact is within its static limit.  A contact whose stick onset
@@ -1108,24 +1147,29 @@ def settle_stuck(t, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, s
             mi[w, MI_STUCK] = 0
             st[ST_EVENTS] -= 1.0
             _log(st, t, w, LOG_REFUSED, _ratio(rp, cw, w), cw[w, CW_S])
+            if ip[IP_STICK] == 3:  # the elastic model kept the old direction at the onset
+                mf[w, MF_SDIR] = -1.0 if f > 0.0 else 1.0
         else:
             _stick_end(w, t, mi, st, mf, LOG_RELEASE, _ratio(rp, cw, w), cw[w, CW_S])
-            mf[w, MF_SDIR] = -1.0 if f > 0.0 else 1.0
+            mf[w, MF_SDIR] = _slip_direction(ip[IP_STICK] == 3, f, cw[w, CW_VS])
 
 
 @njit(cache=True)
 def initial_stick(t, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs, dy, st):
     """At the start of a run: contacts loaded with |v_s| <= v_tol (e.g. a start from rest) are
     tested for stick at once (they have no zero crossing to detect)."""
-    if ip[IP_STICK] != 1:
+    if ip[IP_STICK] != 1 and ip[IP_STICK] != 3:
         return
     evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
+    oz = 1 + 2 * ip[IP_NDOF] + N_EXTRA
     for c in range(cs.shape[0]):
         if mi[c, MI_ACTIVE] != 0 and mi[c, MI_STUCK] == 0 and cw[c, CW_F] != 0.0 \
                 and abs(cw[c, CW_VS]) <= rp[RP_V_TOL]:
             mi[c, MI_STUCK] = 1
             mf[c, MF_T0] = t
             st[ST_EVENTS] += 1.0
+            if ip[IP_STICK] == 3:
+                y[oz + c] = 0.0  # elastic: the bristle starts undeflected
     settle_stuck(t, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs, dy, st)
     _log_onsets(t, rp, mi, mf, cw, st)
 
@@ -1143,8 +1187,13 @@ def apply_state_events(t, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, d
     (a small active-set loop).  Leaves an evaluation of the new mode in W and dy."""
     nc = cs.shape[0]
     B2 = rp[RP_B2]
+    elastic = ip[IP_STICK] == 3
+    oz = 1 + 2 * ip[IP_NDOF] + N_EXTRA
+    e_before = 0.0
     for rounds in range(8):
         evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
+        if rounds == 0 and elastic:
+            e_before = mesh_energy(cw)
         _all_events(cw, G)
         any_ev = False
         for c in range(nc):
@@ -1165,10 +1214,18 @@ def apply_state_events(t, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, d
                 any_ev = True
                 f = cw[c, CW_F1]
                 _stick_end(c, t, mi, st, mf, LOG_RELEASE, _ratio(rp, cw, c), cw[c, CW_S])
-                mf[c, MF_SDIR] = -1.0 if f > 0.0 else 1.0
+                mf[c, MF_SDIR] = _slip_direction(elastic, f, cw[c, CW_VS])
             elif G[c, 1] < 0.0:  # sliding speed reversed
                 any_ev = True
-                if ip[IP_STICK] == 1 and cw[c, CW_F] != 0.0 and rp[RP_MU_S] > 0.0:
+                if elastic and cw[c, CW_F] != 0.0:
+                    # the bristle takes over holding the sliding force of this instant (the friction
+                    # force is continuous); its direction of slip is kept until it breaks away
+                    kt = cs[c, CS_KT]
+                    y[oz + c] = (-cw[c, CW_F1] - rp[RP_C_PER_K] * kt * cw[c, CW_VS]) / kt
+                    mi[c, MI_STUCK] = 1
+                    mf[c, MF_T0] = t
+                    st[ST_EVENTS] += 1.0
+                elif ip[IP_STICK] == 1 and cw[c, CW_F] != 0.0 and rp[RP_MU_S] > 0.0:
                     mi[c, MI_STUCK] = 1  # tentatively stuck; checked below
                     mf[c, MF_T0] = t
                     mf[c, MF_SDIR] = -mf[c, MF_SDIR]
@@ -1188,6 +1245,8 @@ def apply_state_events(t, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, d
         if not any_ev:
             break
         st[ST_NSTATE] += 1.0
+    if elastic:  # the bristle energy that onsets bring and releases take (like slices entering/leaving)
+        st[ST_WSWITCH] += e_before - mesh_energy(cw)
     _log_onsets(t, rp, mi, mf, cw, st)
 
 

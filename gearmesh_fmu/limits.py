@@ -261,13 +261,57 @@ def check_step(model, h: float) -> None:
                 f"the load inertia ({_weighted_inertia(model, model.wld):.4g} kg.m2) at a rate of "
                 f"{rate:.4g} 1/s, faster than the fastest mode the step control resolves ({w_step:.4g} 1/s): "
                 f"such a load holds the gear at its speed; lower |load_c1| and |load_c2|")
-    if model.ip[K.IP_STICK] and p["stick_stabilization"] * h > KAPPA_STEP_MAX:
+    if model.ip[K.IP_STICK] == 3:
+        rate = bristle_rate(model)
+        if rate * h > BRISTLE_STEP_MAX:
+            raise ParameterError(
+                f"parameter 'stick_stiffness_ratio' = {p['stick_stiffness_ratio']!r} is invalid with the "
+                f"nominal step {h:.3g} s: a stuck contact's bristle (k_t = {model.cs[0, K.CS_KT]:.4g} N/m on its "
+                f"tangential effective mass, with its damper) has a rate of {rate:.4g} 1/s, and rate x step must stay below "
+                f"{BRISTLE_STEP_MAX:g} for the explicit integrator; lower it to {_bristle_ratio_max(model, h):.4g} "
+                f"or less, or lower h_max")
+    if model.ip[K.IP_STICK] in (1, 2) and p["stick_stabilization"] * h > KAPPA_STEP_MAX:
         raise ParameterError(
             f"parameter 'stick_stabilization' = {p['stick_stabilization']!r} is invalid with the "
             f"nominal step {h:.3g} s (from steps_per_period = {p['steps_per_period']!r}, h_max = "
             f"{p['h_max']!r}): the drift stabilisation rate times the step must stay below "
             f"{KAPPA_STEP_MAX:g} for the explicit integrator; lower it to {KAPPA_STEP_MAX / h:.4g} 1/s "
             f"or less, or lower h_max")
+
+
+#: largest |eigenvalue| x step of a stuck contact's bristle mode (RK4 is stable to 2.8 on the
+#: imaginary axis and 2.78 on the real one)
+BRISTLE_STEP_MAX = 2.0
+
+
+def bristle_rate(model) -> float:
+    """Fastest rate of a stuck contact's bristle (stick_model elastic): the spring k_t on the
+    tangential effective mass 1/A (A = g . M^-1 g of the contact's friction vector, largest at the
+    ends of the path and of the face) rings at sqrt(k_t A); its damper c_per_k k_t relaxes at
+    c_per_k k_t A (the larger of the two)."""
+    kt = float(model.cs[0, K.CS_KT])
+    A = _bristle_inverse_mass(model)
+    return max(math.sqrt(kt * A), model.r("c_per_k") * kt * A)
+
+
+def _bristle_ratio_max(model, h: float) -> float:
+    """The largest stick_stiffness_ratio whose bristle_rate x h stays at BRISTLE_STEP_MAX."""
+    kt1 = float(model.cs[0, K.CS_KT]) / model.params["stick_stiffness_ratio"]
+    A = _bristle_inverse_mass(model)
+    w = BRISTLE_STEP_MAX / h
+    return min(w * w / (kt1 * A), w / (model.r("c_per_k") * kt1 * A))
+
+
+def _bristle_inverse_mass(model) -> float:
+    A = 0.0
+    for c in range(model.n_contacts):
+        g = int(model.ci[c, K.CI_GROUP])
+        G = model.gtab[int(model.ginfo[g, K.GI_OFF])]
+        b = model.cs[c, K.CS_B]
+        for a in (0.0, model.r("g_alpha")):
+            v = model.cs[c, K.CS_NU] * (G[K.GV_G0] + a * G[K.GV_G1] + b * (G[K.GV_G2] + b * G[K.GV_G3]))
+            A = max(A, float(np.sum(v * v * model.minv)))
+    return A
 
 
 def check_xu_continuity(model) -> None:

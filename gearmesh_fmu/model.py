@@ -33,6 +33,7 @@ from .topology import Structure, axial_offsets, parallel_group_vectors, parallel
 DRIVE_CODES = {"torque": 0, "speed_pi": 1, "torque_ramp": 2}
 STIFF_CODES = {"iso": 0, "potential_energy": 1, "fourier": 2}
 TE_CODES = {"none": 0, "sine": 1, "fourier": 2, "profile_random": 3}
+STICK_CODES = {"constraint": 1, "pair_crossing": 2, "elastic": 3}
 
 
 @dataclass
@@ -86,7 +87,8 @@ class Model:
 
     @property
     def ny(self) -> int:
-        return K.n_state(self.n_dof)
+        """State length: kernel.n_state, plus one bristle deflection per contact (stick_model elastic)."""
+        return K.n_state(self.n_dof) + (self.n_contacts if self.ip[K.IP_STICK] == 3 else 0)
 
     @property
     def out_names(self) -> tuple[str, ...]:
@@ -216,8 +218,9 @@ def build_model(p: dict[str, Any]) -> Model:
     ip[K.IP_LAW] = law_code(p["friction_model"])
     ip[K.IP_STIFF] = smodel
     ip[K.IP_TE] = TE_CODES[p["te_model"]]
-    # 1: constraint model, 2: pair_crossing (counts the pairs' sliding-speed zero crossings only)
-    ip[K.IP_STICK] = (2 if p.get("stick_model", "constraint") == "pair_crossing" else 1) \
+    # 1: constraint model, 2: pair_crossing (counts the pairs' sliding-speed zero crossings only),
+    # 3: elastic (a bristle per contact: nc more states, kernel.evaluate)
+    ip[K.IP_STICK] = STICK_CODES[p.get("stick_model", "constraint")] \
         if (p["stick_slip"] and p["mu_static"] > 0 and p["friction_model"] != "none") else 0
     ip[K.IP_DRIVE] = DRIVE_CODES[p["drive_mode"]]
     ip[K.IP_LOAD] = 1
@@ -248,7 +251,8 @@ def build_model(p: dict[str, Any]) -> Model:
                     ("tau_max", p["tau_max"]), ("w_base", p["w_base"]), ("load_tau0", p["load_tau0"]),
                     ("load_c1", p["load_c1"]), ("load_c2", p["load_c2"]), ("load_ramp", p["load_ramp_time"]),
                     ("k_scale", p["k_scale"]), ("pe_s0", pe_s0), ("pe_ds", pe_ds), ("v_tol", 1e-6),
-                    ("ts_drive", p["drive_sample_time"]), ("tf_drive", p["speed_filter_time"])):
+                    ("ts_drive", p["drive_sample_time"]), ("tf_drive", p["speed_filter_time"]),
+                    ("stribeck_v", p["stribeck_speed"])):
         setr(name, v)
 
     fpin, fgear = random_fields(p, nh, P, N)
@@ -256,7 +260,22 @@ def build_model(p: dict[str, Any]) -> Model:
                   fgear, evph, stag, gtab, ginfo, gsig)
     model.iso = iso
     _mesh_damping(model)
+    if ip[K.IP_STICK] == 3:
+        model.cs[:, K.CS_KT] = bristle_stiffness(model)
     return model
+
+
+def bristle_stiffness(model: "Model") -> float:
+    """Tangential (bristle) stiffness of one contact, stick_model elastic:
+    k_t = stick_stiffness_ratio x k_mesh_mean / n_mean, n_mean = nc g_alpha / (P p_bt) the mean
+    number of contacts in mesh -- the contact's share of the mean normal mesh stiffness.  The ratio's
+    default 1 is an estimate (docs/physics.md): the Hertzian contact's tangential stiffness is
+    2 (1 - nu) / (2 - nu) = 0.82 of its normal one, and the tooth, loaded along its profile, is in
+    shear rather than in bending, so the tangential compliance of the pair is of the order of the
+    normal one."""
+    nc = model.n_contacts
+    n_mean = nc * model.r("g_alpha") / (int(model.ip[K.IP_P]) * model.r("p_bt"))
+    return model.params["stick_stiffness_ratio"] * model.k_mean / n_mean
 
 
 def _pack(p, geo, st: Structure, ip, rp, cs, ci, fp, kco, pet, tec, fpin, fgear, evph, stag, gtab, ginfo,

@@ -132,10 +132,12 @@ PARAMETERS_LIST: list[Parameter] = [
     _c("stiffness_model", "iso", ("iso", "potential_energy", "fourier"), "Mesh stiffness model"),
     _c("friction_model", "xu", ("none", "constant", "xu", "mixed", "ehl"), "Friction law"),
     _b("stick_slip", False, "Enable per-contact stick-slip with static coefficient mu_static"),
-    _c("stick_model", "constraint", ("constraint", "pair_crossing"),
+    _c("stick_model", "constraint", ("constraint", "pair_crossing", "elastic"),
        "Stick-slip model: constraint (a reversing contact sticks while its stick force stays below "
        "mu_static |F|); pair_crossing (no sticking: every zero crossing of a tooth pair's sliding speed with "
-       "|total friction| <= mu_static x total mesh force counts as a stick event)"),
+       "|total friction| <= mu_static x total mesh force counts as a stick event); elastic (a reversing "
+       "contact is held by a tangential spring, the bristle, until its force reaches mu_static |F|; it "
+       "then slides with the sliding law, raised towards mu_static below stribeck_speed)"),
     _c("te_model", "none", ("none", "sine", "fourier", "profile_random"),
        "Transmission/profile error excitation"),
     # --- geometry (SPEC 2) ---
@@ -298,6 +300,12 @@ PARAMETERS_LIST: list[Parameter] = [
     for i, b in enumerate(_XU_B)
 ] + [
     _r("stick_stabilization", 2000.0, "1/s", "Stick constraint drift stabilisation rate", 0.0, 1e8),
+    _r("stick_stiffness_ratio", 1.0, "1",
+       "stick_model elastic: tangential (bristle) stiffness of a contact over its share of the mean mesh "
+       "stiffness, k_t = ratio x k_mesh_mean / (mean number of contacts in mesh)", 0.0, 1e4, lo_open=True),
+    _r("stribeck_speed", 0.01, "m/s",
+       "stick_model elastic: sliding speed of the Stribeck transition, mu = mu_slide + (mu_static - "
+       "mu_slide) exp(-(v_s / stribeck_speed)^2); 0 = no transition", 0.0, 10.0),
     # --- excitation (SPEC 8) ---
     _r("te_amplitude", 0.0, "m", "sine/fourier: amplitude of harmonic 1; profile_random: RMS", 0.0, 1e-3),
     _r("te_phase", 0.0, "rad", "sine/fourier: phase of harmonic 1", -10.0, 10.0),
@@ -485,8 +493,10 @@ PRECEDENCE: list[tuple[tuple[str, ...], Any, str]] = [
      "friction_model = 'none'"),
     (("stick_model",), lambda v: not v["stick_slip"] or v["friction_model"] == "none",
      "stick-slip is off (stick_slip = {stick_slip}, friction_model = {friction_model!r})"),
-    (("stick_stabilization",), lambda v: v["stick_model"] == "pair_crossing",
-     "stick_model = 'pair_crossing' (nothing is held stuck)"),
+    (("stick_stabilization",), lambda v: v["stick_model"] in ("pair_crossing", "elastic"),
+     "stick_model = {stick_model!r} (used by 'constraint')"),
+    (("stick_stiffness_ratio", "stribeck_speed"), lambda v: v["stick_model"] != "elastic",
+     "stick_model = {stick_model!r} (used by 'elastic')"),
     (("ve_floor", "viscosity", "roughness"),
      lambda v: v["friction_model"] not in ("xu", "mixed", "ehl"),
      "friction_model = {friction_model!r} (used by 'xu', 'mixed' and 'ehl')"),
@@ -495,7 +505,7 @@ PRECEDENCE: list[tuple[tuple[str, ...], Any, str]] = [
       "ehl_table_per_decade"),
      lambda v: v["friction_model"] != "ehl",
      "friction_model = {friction_model!r} (used by 'ehl' and by 'gearmesh ehl')"),
-    (("mu_static", "stick_stabilization"), lambda v: not v["stick_slip"] or v["friction_model"] == "none",
+    (("mu_static", "stick_stabilization", "stick_stiffness_ratio", "stribeck_speed"), lambda v: not v["stick_slip"] or v["friction_model"] == "none",
      "stick-slip is off (stick_slip = {stick_slip}, friction_model = {friction_model!r})"),
     (("te_amplitude",), lambda v: v["te_model"] == "none", "te_model = 'none'"),
     (("te_phase",), lambda v: v["te_model"] not in ("sine", "fourier"),

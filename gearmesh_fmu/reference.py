@@ -212,6 +212,9 @@ class ReferenceOracle:
         # zero crossings of each tooth pair's sliding speed at its middle slice are counted as stick
         # events when |sum f| <= mu_s |sum F|
         self.pair_crossing = int(model.ip[6]) == 2
+        if int(model.ip[6]) == 3:
+            raise ValueError("the reference oracle has no stick_model 'elastic' (its bristle states are checked "
+                             "against hand values and the constraint model: tests/test_stick_elastic.py)")
         self.mu_static = r("mu_s")
         self.reference_slice = self.slice == int(model.ip[2]) // 2
         # excitation (SPEC 8)

@@ -354,6 +354,37 @@ def test_gearmesh_ehl_law_code_4_is_the_library_run(fmus):
     g.close()
 
 
+def test_gearmesh_elastic_stick_model_is_the_library_run_and_rolls_back(fmus):
+    """stick_model = 2 (elastic: one bristle state per contact, carried in the FMU state) in the
+    GearMesh FMU: the library's run with the same input torques, bit for bit after a rollback."""
+    import warnings
+    from gearmesh_fmu.parameters import resolve
+    from gearmesh_fmu.simulation import Simulator
+    g = Inst(fmus["GearMesh"])
+    g.set(case="helical_stickslip", stick_model=2, n_slices=8, tau_drive=1000.0, tau_load=2379.3103448)
+    g.s.exitInitializationMode()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        p = resolve("helical_stickslip", overrides=dict(stick_model="elastic", n_slices=8))
+    sim = Simulator(p)
+    sim.use_input_torques()
+    sim.initialize(1000.0, 2379.3103448)
+    names = ("F_mesh", "F_friction", "n_stuck", "stick_events", "W_switch")
+    for n in range(10):
+        g.s.doStep(n * 1e-3, 1e-3)
+        sim.advance((n + 1) * 1e-3, 1000.0, 2379.3103448)
+        if n == 4:
+            ser = g.s.serializeFMUstate(g.s.getFMUstate())
+    got = g.get(*names)
+    assert got == pytest.approx(tuple(sim.outputs()[k] for k in names), rel=1e-9)
+    assert got[3] > 0  # micro-sticks at 100 rad/s, above the constraint model's barrier
+    g.s.setFMUstate(g.s.deSerializeFMUstate(ser))
+    for n in range(5, 10):
+        g.s.doStep(n * 1e-3, 1e-3)
+    assert g.get(*names) == got
+    g.close()
+
+
 def test_all_three_in_one_process_via_cosim(fmus):
     from gearmesh_fmu.cosim import CoSimulation
     from drivetrain_examples.acceleration_run import CONNECTIONS, REFERENCE_PARAMETERS

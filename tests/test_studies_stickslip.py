@@ -62,7 +62,8 @@ def test_events_per_model_and_findings_recomputed_from_the_tables(result):
     out, S = result
     from gearmesh_fmu.studies.stickslip import trend
     tables = {"constraint": runner.read_csv(out / "sweep_speed.csv"),
-              "pair_crossing": runner.read_csv(out / "sweep_speed_pair_crossing.csv")}
+              "pair_crossing": runner.read_csv(out / "sweep_speed_pair_crossing.csv"),
+              "elastic": runner.read_csv(out / "sweep_speed_elastic.csv")}
     for model, rows in tables.items():
         assert [r["rpm"] for r in rows] == [float(v) for v in SPEEDS]
         for r in rows:
@@ -71,11 +72,13 @@ def test_events_per_model_and_findings_recomputed_from_the_tables(result):
             # helical: one tooth pair of 20 slices enters per mesh cycle
             assert S["events_per_pair_passage"][model][key] == pytest.approx(r["events_per_cycle"], rel=1e-12)
             assert S["events_per_slice_passage"][model][key] == pytest.approx(r["events_per_cycle"] / 20, rel=1e-12)
+            assert S["stick_time_fraction"][model][key] == pytest.approx(
+                r["stuck_time_in_window"] / r["contact_time"], rel=1e-12)
     F = S["findings"]
     assert all(set(f) == {"seed", "finding", "model", "value", "reproduced", "why"} for f in F)
     speed = [f for f in F if "speed" in f["finding"]]
-    assert [f["model"]["stick_model"] for f in speed] == ["constraint", "pair_crossing"]
-    for f, model in zip(speed, ("constraint", "pair_crossing")):
+    assert [f["model"]["stick_model"] for f in speed] == ["constraint", "pair_crossing", "elastic"]
+    for f, model in zip(speed, ("constraint", "pair_crossing", "elastic")):
         t = trend([r["rpm"] for r in tables[model]], [r["events_per_cycle"] for r in tables[model]], "e", "speed")
         assert f["value"] == pytest.approx(t["slope_per_decade"], abs=1e-12)
         assert f["reproduced"] == (t["slope_per_decade"] > 0)
@@ -88,6 +91,11 @@ def test_events_per_model_and_findings_recomputed_from_the_tables(result):
     for r in tables["pair_crossing"]:
         if r["rpm"] >= 300:
             assert r["events_per_pair_passage"] == pytest.approx(1.0, abs=0.02)
+    # elastic: micro-stick at every speed -- above the barrier one per slice passage, held a while
+    for r in tables["elastic"]:
+        assert r["stick_events"] > 0 and r["stuck_time_in_window"] > 0
+        if r["rpm"] >= 300:
+            assert r["events_per_slice_passage"] == pytest.approx(1.0, abs=0.02)
 
 
 def test_mesh_force_carries_the_torque(result):

@@ -6,6 +6,7 @@ Outputs in ``--out``:
   compare_<model>.npz          (via points/) time series of the comparison runs
   sweep_speed.csv, sweep_load.csv  stick events per mesh cycle and mean stick duration
   sweep_speed_pair_crossing.csv    the speed sweep with stick_model pair_crossing
+  sweep_speed_elastic.csv          the speed sweep with stick_model elastic (a bristle per contact)
   vs_contact.png               sliding speed at one contact, stick zones shaded (both models)
   pair_forces.png              single-tooth-pair mesh and friction force, both models
   mesh_force.png               total mesh force, both models
@@ -345,12 +346,14 @@ def run(args) -> dict:
     speed_pts = [dict(sw, rpm=float(v), torque=s["torque"], sweep="speed") for v in s["speeds"]]
     # the same speeds with the source study's formulation (stick_model pair_crossing)
     pc_pts = [dict(p, overrides=dict(p["overrides"], stick_model="pair_crossing")) for p in speed_pts]
+    # and with a tangential compliance at each contact (stick_model elastic: micro-stick at any speed)
+    el_pts = [dict(p, overrides=dict(p["overrides"], stick_model="elastic")) for p in speed_pts]
     load_pts = [dict(sw, rpm=s["load_rpm"], torque=float(T), sweep="load") for T in s["loads"]]
     # the load sweep may share a point with the speed sweep: run each distinct point once
     pts, keys = [], []
     for p in cmp_pts:
         pts.append(("compare", p)); keys.append(_cmp_key(p))
-    for p in speed_pts + load_pts + pc_pts:
+    for p in speed_pts + load_pts + pc_pts + el_pts:
         k = _sweep_key(p)
         if k not in keys:
             pts.append(("sweep", p)); keys.append(k)
@@ -364,6 +367,9 @@ def run(args) -> dict:
     load_rows = [by_key[_sweep_key(p)] for p in load_pts]
     pc_rows = [by_key[_sweep_key(p)] for p in pc_pts]
     runner.write_csv(out / "sweep_speed_pair_crossing.csv", [{c: r[c] for c in SWEEP_COLUMNS} for r in pc_rows],
+                     SWEEP_COLUMNS)
+    el_rows = [by_key[_sweep_key(p)] for p in el_pts]
+    runner.write_csv(out / "sweep_speed_elastic.csv", [{c: r[c] for c in SWEEP_COLUMNS} for r in el_rows],
                      SWEEP_COLUMNS)
     runner.write_csv(out / "sweep_speed.csv", [{c: r[c] for c in SWEEP_COLUMNS} for r in speed_rows], SWEEP_COLUMNS)
     runner.write_csv(out / "sweep_load.csv", [{c: r[c] for c in SWEEP_COLUMNS} for r in load_rows], SWEEP_COLUMNS)
@@ -383,6 +389,8 @@ def run(args) -> dict:
                         "mean stick durations", "speed", seed_claim=False)
     t_speed_pc = trend([r["rpm"] for r in pc_rows], [r["events_per_cycle"] for r in pc_rows],
                        "stick events per mesh cycle (pair_crossing)", "speed")
+    t_speed_el = trend([r["rpm"] for r in el_rows], [r["events_per_cycle"] for r in el_rows],
+                       "stick events per mesh cycle (elastic)", "speed")
     base_model = resolve_case_model(s)
     barrier = barrier_rpm(s["case"], s["torque"], s["overrides"])
     both = t_speed["reproduced"] and t_load["reproduced"]
@@ -415,14 +423,20 @@ def run(args) -> dict:
             "events_per_cycle_vs_load": t_load_ev,
             "mean_duration_vs_speed": t_speed_dur,
         },
-        "events_per_cycle": {base_model: {f"{r['rpm']:g}": r["events_per_cycle"] for r in speed_rows},
-                             "pair_crossing": {f"{r['rpm']:g}": r["events_per_cycle"] for r in pc_rows}},
-        "events_per_pair_passage": {base_model: {f"{r['rpm']:g}": r["events_per_pair_passage"] for r in speed_rows},
-                                    "pair_crossing": {f"{r['rpm']:g}": r["events_per_pair_passage"] for r in pc_rows}},
-        "events_per_slice_passage": {base_model: {f"{r['rpm']:g}": r["events_per_slice_passage"] for r in speed_rows},
-                                     "pair_crossing": {f"{r['rpm']:g}": r["events_per_slice_passage"]
-                                                       for r in pc_rows}},
+        "events_per_cycle": {m: {f"{r['rpm']:g}": r["events_per_cycle"] for r in rows}
+                             for m, rows in ((base_model, speed_rows), ("pair_crossing", pc_rows),
+                                             ("elastic", el_rows))},
+        "events_per_pair_passage": {m: {f"{r['rpm']:g}": r["events_per_pair_passage"] for r in rows}
+                                    for m, rows in ((base_model, speed_rows), ("pair_crossing", pc_rows),
+                                                    ("elastic", el_rows))},
+        "events_per_slice_passage": {m: {f"{r['rpm']:g}": r["events_per_slice_passage"] for r in rows}
+                                     for m, rows in ((base_model, speed_rows), ("pair_crossing", pc_rows),
+                                                     ("elastic", el_rows))},
+        "stick_time_fraction": {m: {f"{r['rpm']:g}": r["stick_time_fraction"] for r in rows}
+                                for m, rows in ((base_model, speed_rows), ("pair_crossing", pc_rows),
+                                                ("elastic", el_rows))},
         "sweep_speed_pair_crossing": {"torque": s["torque"], "csv": "sweep_speed_pair_crossing.csv"},
+        "sweep_speed_elastic": {"torque": s["torque"], "csv": "sweep_speed_elastic.csv"},
         "constraint_barrier_rpm": barrier,
         "findings": [
             {"seed": "000", "finding": "stick events per mesh cycle increase with speed",
@@ -438,6 +452,14 @@ def run(args) -> dict:
                     "the xu coefficient): one per pair passage once the pitch-point crossing is clean, more at low "
                     "speed where the ringing of the mesh after slice entries and exits (a velocity that does not "
                     "scale with the speed) crosses the small sliding speed several times"},
+            {"seed": "000", "finding": "stick events per mesh cycle increase with speed",
+             "model": {"stick_model": "elastic"}, "value": t_speed_el["slope_per_decade"],
+             "reproduced": bool(t_speed_el["reproduced"]),
+             "why": "a bristle holds every reversing slice for a while at any speed (micro-stick: one event per "
+                    "slice passage once the pitch-point crossing is clean, lasting the bristle's travel "
+                    "2 mu_s F_c / k_t at the rolling acceleration r_b1 w1 (w1 + w2)); at low speed the bristle "
+                    "and mesh vibrations re-stick a slice many times per passage -- more events at low speed, "
+                    "not at high"},
             {"seed": "000", "finding": "mean stick durations increase with load",
              "model": {"stick_model": base_model}, "value": t_load["slope_per_decade"],
              "reproduced": bool(t_load["reproduced"]), "why": "" if t_load["reproduced"] else
@@ -679,6 +701,10 @@ def plot(result_dir) -> list[Path]:
                 label="constraint (this model)")
         ax.plot([r["rpm"] for r in pc], [r["events_per_cycle"] for r in pc], "^--", color="tab:red", ms=5,
                 label="pair_crossing (the source study's formulation)")
+        if (out / "sweep_speed_elastic.csv").exists():
+            el = runner.read_csv(out / "sweep_speed_elastic.csv")
+            ax.plot([r["rpm"] for r in el], [r["events_per_cycle"] for r in el], "s-.", color="tab:green", ms=5,
+                    label="elastic (a bristle per contact)")
         if S.get("constraint_barrier_rpm"):
             ax.axvline(S["constraint_barrier_rpm"], color="0.5", lw=0.8, ls=":",
                        label=f"constraint barrier {S['constraint_barrier_rpm']:.3g} rpm")
