@@ -171,3 +171,90 @@ def test_replot(result):
     (out / "maps.png").unlink()
     assert main(["plot", str(out)]) == 0
     assert (out / "maps.png").is_file()
+
+
+def _profile_by_hand(d):
+    """The path profile from the saved middle slices, split at the sign change of v_s (the approach
+    is the side of the smaller s), the pitch point where |v_s| is smallest."""
+    F, s, vs, mu = d["path_F"], d["path_s"], d["path_vs"], d["path_mu"]
+    m = (F > 0) & np.isfinite(s)
+    s, vs, mu = s[m], vs[m], mu[m]
+    pos, neg = vs > 0, vs < 0
+    ap, rc = (neg, pos) if s[neg].mean() < s[pos].mean() else (pos, neg)
+    s_pitch = s[np.argmin(np.abs(vs))]
+    row = d["mu_mean_row"]
+    return {"min_over_max": mu.min() / mu.max(), "min_from_pitch_mm": abs(s[np.argmin(mu)] - s_pitch) * 1e3,
+            "approach_over_recess": mu[ap].mean() / mu[rc].mean(),
+            "slopes": [np.polyfit(np.abs(vs[k]), mu[k], 1)[0] for k in (ap, rc)],
+            "p2p_pct": 100 * (row.max() - row.min()) / row.mean(), "s_pitch_mm": s_pitch * 1e3}
+
+
+def test_findings_recomputed_from_the_saved_points(result):
+    """Every finding's value and verdict from map.csv and the saved path records, by hand (criteria
+    typed in here)."""
+    out, S = result
+    F = S["findings"]
+    assert F and all(set(f) == {"seed", "finding", "model", "value", "reproduced", "why"} for f in F)
+    assert all(isinstance(f["reproduced"], bool) and f["seed"] in ("000", "002") and f["why"] for f in F)
+    st = S["settings"]
+    sp, tq = sorted(st["speeds"]), sorted(st["torques"])
+    rows = runner.read_csv(out / "map.csv")
+    mu = {(r["law"], r["rpm"], r["torque"]): r["mu_mean"] for r in rows}
+    keys = {(p["law"], p["rpm"], p["torque"]): p["key"] for p in S["points"]}
+    for law in st["laws"]:
+        G = {f["finding"]: f for f in F if f["model"]["friction_model"] == law}
+        assert all(f["model"]["case"] == "helical_stickslip" for f in G.values())
+        prof = [_profile_by_hand(runner.load_point(out, keys[(law, w, T)])) for w in sp for T in tq]
+        f = G["mu is near zero at the pitch point and grows away from it along the path"]
+        r = max(p["min_over_max"] for p in prof)
+        ds = max(p["min_from_pitch_mm"] for p in prof)
+        assert f["value"]["min_over_max_largest"] == pytest.approx(r, rel=1e-9)
+        assert f["value"]["min_from_pitch_mm_largest"] == pytest.approx(ds, abs=0.1)
+        assert f["reproduced"] == (r < 0.1 and ds < 1.0)
+        f = G["mu is higher in the approach than in the recess (driving pinion)"]
+        ar = min(p["approach_over_recess"] for p in prof)
+        # the study splits at the geometric pitch point, here at the sign change of v_s (a strip of
+        # hundredths of a mm where the bearing velocities shift it): within 1 %
+        assert f["value"]["approach_over_recess_smallest"] == pytest.approx(ar, rel=1e-2)
+        assert f["value"]["s_pitch_mm"] == pytest.approx(prof[0]["s_pitch_mm"], abs=0.1)
+        assert f["reproduced"] == (ar > 1)
+        f = G["mu has a negative slope against the sliding velocity"]
+        sl = [x for p in prof for x in p["slopes"]]
+        assert f["value"]["dmu_dvs_largest"] == pytest.approx(max(sl), rel=1e-2)
+        assert f["reproduced"] == (max(sl) < 0)
+        f = G["mu varies very little within a mesh cycle"]
+        p2p = max(p["p2p_pct"] for p in prof)
+        assert f["value"]["mesh_mu_p2p_pct_largest"] == pytest.approx(p2p, rel=1e-9)
+        assert f["reproduced"] == (p2p < 20)
+        # trends: the helical study's signs over the whole grid, the hypoid study's sizes over its
+        # ranges where the grid has them (1000 -> 5000 rpm, 50 -> 2000 N.m), else the whole grid
+        dl = [mu[(law, w, tq[-1])] / mu[(law, w, tq[0])] - 1 for w in sp]
+        dv = [mu[(law, sp[-1], T)] / mu[(law, sp[0], T)] - 1 for T in tq]
+        f = G["mu increases with the applied load"]
+        assert f["value"]["rel_change_smallest"] == pytest.approx(min(dl), rel=1e-6)
+        assert f["reproduced"] == (min(dl) > 0)
+        f = G["mu decreases with increasing rotational speed"]
+        assert f["value"]["rel_change_largest"] == pytest.approx(max(dv), rel=1e-6)
+        assert f["reproduced"] == (max(dv) < 0)
+        w0, w1 = (1000.0, 5000.0) if {1000.0, 5000.0} <= set(sp) else (sp[0], sp[-1])
+        T0, T1 = (50.0, 2000.0) if {50.0, 2000.0} <= set(tq) else (tq[0], tq[-1])
+        dv2 = [mu[(law, w1, T)] / mu[(law, w0, T)] - 1 for T in tq]
+        dl2 = [mu[(law, w, T1)] / mu[(law, w, T0)] - 1 for w in sp]
+        f = G["mean mu falls significantly with speed (e.g. 1000 -> 5000 rpm)"]
+        assert f["value"]["speeds"] == [w0, w1] and f["value"]["rel_change_largest"] == pytest.approx(max(dv2))
+        assert f["reproduced"] == (max(dv2) <= -0.1)
+        f = G["mean mu rises very slightly with load (e.g. 50 -> 2000 N.m)"]
+        assert f["value"]["torques"] == [T0, T1] and f["value"]["rel_change_largest"] == pytest.approx(max(dl2))
+        assert f["reproduced"] == all(0 < v <= 0.3 for v in dl2)
+        if law == "mixed":
+            lam = {(r["rpm"], r["torque"]): r["lambda_mean"] for r in rows if r["law"] == "mixed"}
+            ratio = [lam[(sp[-1], T)] / lam[(sp[0], T)] for T in tq]
+            f = G["speed raises the film parameter lambda and moves the load to the film"]
+            assert f["value"]["lambda_ratio_smallest"] == pytest.approx(min(ratio), rel=1e-6)
+            assert f["reproduced"] == (min(ratio) > 1)
+        else:
+            assert not any("lambda" in k for k in G)
+    # the Xu fit: V-shaped profile, larger in the approach (measured on the quick grid, 0.2 % / 1.8x)
+    xu = {f["finding"]: f for f in F if f["model"]["friction_model"] == "xu"}
+    assert xu["mu is near zero at the pitch point and grows away from it along the path"]["reproduced"] is True
+    assert xu["mu is higher in the approach than in the recess (driving pinion)"]["reproduced"] is True

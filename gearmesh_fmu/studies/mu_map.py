@@ -13,6 +13,16 @@ cycles after a discarded warm-up. Per point:
   the regime of each contact sample (friction.regime: boundary < 0.2 < mixed < 2 < full film);
 * mu, lambda, F, v_s and s of the middle slice of every slot (half 0) along the path of contact.
 
+Per point also the profile along the path (middle slices, in-mesh samples; ``path_metrics``):
+min/max of mu along the path and where its minimum lies relative to the pitch point, the mean mu
+in the approach (s < s_pitch) and in the recess, and the peak-to-peak of the mesh's load-weighted
+mean mu over the window.
+
+``summary.json -> findings``: each finding of the source studies, per friction law
+(``xu``: the helical study's Xu fit; ``mixed``: the hypoid study's mixed-EHL law)::
+
+    {"seed", "finding", "model": {case, friction_model, lubricant, drive}, "value", "reproduced", "why"}
+
 Outputs in ``--out``: summary.json, map.csv (one row per point), points/*.json|npz,
 mu_path.png, lambda_path.png, maps.png (mean mu and efficiency maps), trends.png.
 """
@@ -119,6 +129,37 @@ def map_point(point: dict) -> dict:
 SCALARS = ["law", "rpm", "torque", "mu_mean", "mu_max", "efficiency", "efficiency_work", "P_in_mean",
            "P_loss_mean", "F_mesh_mean", "w_pinion_mean", "lambda_mean", "lambda_min", "lambda_max", "regime",
            "frac_boundary", "frac_mixed", "frac_full_film", "t_measured", "mesh_period", "step"]
+PATH_METRICS = ["mu_path_min", "mu_path_max", "mu_path_min_over_max", "s_mu_min_from_pitch_mm", "mu_approach_mean",
+                "mu_recess_mean", "mu_approach_over_recess", "dmu_dvs_approach", "dmu_dvs_recess", "mu_mesh_p2p_pct"]
+
+
+def path_metrics(r: dict, s_pitch: float) -> dict:
+    """The profile of mu along the path of contact (in-mesh samples of the recorded middle slices):
+    its min and max, the position of the minimum from the pitch point [mm], the mean mu in the
+    approach (s < s_pitch) and in the recess (s > s_pitch), the slope of a straight-line fit of mu
+    on |v_s| on each side [s/m], and the peak-to-peak of the mesh's load-weighted mean mu over the
+    window in % of its mean."""
+    F, s, mu = np.asarray(r["path_F"]), np.asarray(r["path_s"]), np.asarray(r["path_mu"])
+    m = (F > 0) & np.isfinite(s)
+    if not m.any():
+        return {k: None for k in PATH_METRICS}
+    sm, mm = s[m], mu[m]
+    i = int(np.argmin(mm))
+    ap, rc = mm[sm < s_pitch], mm[sm > s_pitch]
+    va = np.abs(np.asarray(r["path_vs"])[m])
+
+    def slope(k):
+        return float(np.polyfit(va[k], mm[k], 1)[0]) if k.sum() >= 3 else None
+    row = np.asarray(r["mu_mean_row"], float)
+    a = float(ap.mean()) if ap.size else None
+    b = float(rc.mean()) if rc.size else None
+    return {"mu_path_min": float(mm.min()), "mu_path_max": float(mm.max()),
+            "mu_path_min_over_max": float(mm.min() / mm.max()) if mm.max() > 0 else None,
+            "s_mu_min_from_pitch_mm": float((sm[i] - s_pitch) * 1e3),
+            "mu_approach_mean": a, "mu_recess_mean": b,
+            "mu_approach_over_recess": a / b if a is not None and b else None,
+            "dmu_dvs_approach": slope(sm < s_pitch), "dmu_dvs_recess": slope(sm > s_pitch),
+            "mu_mesh_p2p_pct": 100.0 * float(np.ptp(row) / row.mean()) if row.mean() > 0 else None}
 
 
 def _row(r: dict) -> dict:
@@ -172,6 +213,181 @@ def trends(rows: list[dict], laws, speeds, torques) -> dict:
     return out
 
 
+SEED_SPEEDS = (1000.0, 5000.0)  # the hypoid study's "e.g. 1000 to 5000 rpm"
+SEED_TORQUES = (50.0, 2000.0)  # and "e.g. 50 to 2000 N.m"
+PITCH_RATIO = 0.1  # "near zero at the pitch point": the profile's minimum below 10 % of its maximum ...
+PITCH_DS_MM = 1.0  # ... and within 1 mm of the pitch point
+FALL_SIGNIFICANT = -0.10  # "significant decrease": a fall of at least 10 % at every torque
+RISE_SLIGHT = 0.30  # "very slight increase": a rise of 0-30 % at every speed
+CYCLE_P2P_PCT = 20.0  # "very little variation within a mesh cycle" (as the hypoid study's criterion)
+
+
+def _ends(grid, seed_ends):
+    """The seed's range when both ends are on the grid, else the grid's lowest and highest."""
+    g = sorted(float(x) for x in grid)
+    return (float(seed_ends[0]), float(seed_ends[1])) if all(float(e) in g for e in seed_ends) else (g[0], g[-1])
+
+
+def _changes(R, law, a, b, across, along_speed):
+    """Relative change of the mean mu from a to b (speeds if along_speed, else torques) at every
+    value of ``across``."""
+    out = {}
+    for x in sorted(across):
+        k0, k1 = ((law, a, x), (law, b, x)) if along_speed else ((law, x, a), (law, x, b))
+        out[f"{x:g}"] = _rel_change(R[k0]["mu_mean"], R[k1]["mu_mean"])
+    return out
+
+
+def findings(rows: list[dict], s: dict, model_base: dict, s_pitch_mm: float) -> list[dict]:
+    """The source studies' findings on mu along the path and mu against speed and load, for each
+    friction law: {"seed", "finding", "model", "value", "reproduced", "why"} (module docstring).
+    ``rows``: the map.csv rows with the path metrics."""
+    R = {(r["law"], float(r["rpm"]), float(r["torque"])): r for r in rows}
+    sp, tq = sorted(float(w) for w in s["speeds"]), sorted(float(T) for T in s["torques"])
+    out = []
+    for law in s["laws"]:
+        model = dict(model_base, friction_model=law)
+        L = [r for r in rows if r["law"] == law]
+
+        def valid(k):
+            return [r[k] for r in L if r.get(k) is not None]
+        # helical study: mu near zero at the pitch point (V-shaped profile)
+        rat, ds = valid("mu_path_min_over_max"), [abs(v) for v in valid("s_mu_min_from_pitch_mm")]
+        rep = bool(rat) and max(rat) < PITCH_RATIO and max(ds) < PITCH_DS_MM
+        worst = max(L, key=lambda r: r["mu_path_min_over_max"] or 0.0)
+        out.append({
+            "seed": "000", "finding": "mu is near zero at the pitch point and grows away from it along the path",
+            "model": model,
+            "value": {"min_over_max_largest": max(rat) if rat else None, "min_over_max_smallest": min(rat) if rat else None,
+                      "min_from_pitch_mm_largest": max(ds) if ds else None, "n_points": len(rat),
+                      "criterion": f"min/max of mu along the path < {PITCH_RATIO:g} and its minimum within "
+                                   f"{PITCH_DS_MM:g} mm of the pitch point at every point"},
+            "reproduced": bool(rep),
+            "why": ("mu of the Xu fit grows with |SR|^1.04, so it vanishes with the sliding at the pitch point"
+                    if rep else
+                    f"the boundary share mu_bd (1 - f_lambda) lifts the minimum at the pitch point to "
+                    f"{worst['mu_path_min']:.3g} ({100 * worst['mu_path_min_over_max']:.0f} % of the profile's "
+                    f"maximum at {worst['rpm']:g} rpm, {worst['torque']:g} N.m, lambda {worst.get('lambda_mean') or 0:.2f})"
+                    if law == "mixed" else "the minimum of the profile is not at the pitch point")})
+        # helical study: higher in the approach than in the recess
+        ar = valid("mu_approach_over_recess")
+        rep = bool(ar) and min(ar) > 1.0
+        out.append({
+            "seed": "000", "finding": "mu is higher in the approach than in the recess (driving pinion)",
+            "model": model,
+            "value": {"approach_over_recess_smallest": min(ar) if ar else None,
+                      "approach_over_recess_largest": max(ar) if ar else None, "s_pitch_mm": s_pitch_mm,
+                      "criterion": "mean mu over the approach (s < s_pitch) / mean over the recess > 1 at every point"},
+            "reproduced": bool(rep),
+            "why": ("at the same distance from the pitch point the sliding speed is the same, but near the pinion "
+                    "root the entrainment speed and the relative radius of curvature are smaller: a larger "
+                    "slide-to-roll ratio and Hertzian pressure; the approach is also the longer part of the path "
+                    f"({s_pitch_mm:.1f} mm of it)" if rep else
+                    "in the mixed regime the boundary share, which does not depend on the sliding, evens the two "
+                    "sides out" if law == "mixed" else "the recess side carries the larger mu")})
+        # helical study: negative slope against the sliding velocity
+        sl = valid("dmu_dvs_approach") + valid("dmu_dvs_recess")
+        rep = bool(sl) and max(sl) < 0
+        out.append({
+            "seed": "000", "finding": "mu has a negative slope against the sliding velocity", "model": model,
+            "value": {"dmu_dvs_largest": max(sl) if sl else None, "dmu_dvs_smallest": min(sl) if sl else None,
+                      "share_negative": float(np.mean(np.array(sl) < 0)) if sl else None,
+                      "criterion": "slope of a straight-line fit of mu on |v_s| < 0 in the approach and in the "
+                                   "recess at every point [s/m]"},
+            "reproduced": bool(rep),
+            "why": "mu falls with the sliding speed" if rep else
+                   ("the Xu fit rises with |SR| (exponent 1.04) until SR Ph lg(nu0) is about 0.5 (Ph in GPa, nu0 in "
+                    "cP); on this pair's path |SR| <= 0.64 at Ph below 1 GPa, so mu grows with the sliding speed on both "
+                    "sides of the pitch point" + ("; the boundary share follows the film (entrainment speed and load), "
+                                                  "not the sliding" if law == "mixed" else ""))})
+        # trends: the helical study (sign only) and the hypoid study (sizes)
+        d_load = _changes(R, law, tq[0], tq[-1], sp, along_speed=False)
+        d_speed = _changes(R, law, sp[0], sp[-1], tq, along_speed=True)
+        vl = [v for v in d_load.values() if v is not None]
+        vs = [v for v in d_speed.values() if v is not None]
+        out.append({
+            "seed": "000", "finding": "mu increases with the applied load", "model": model,
+            "value": {"rel_change_smallest": min(vl) if vl else None, "rel_change_largest": max(vl) if vl else None,
+                      "torques": [tq[0], tq[-1]], "rel_change_at_speed": d_load,
+                      "criterion": "mean mu higher at the highest torque than at the lowest, at every speed"},
+            "reproduced": bool(vl) and min(vl) > 0,
+            "why": ("the Hertzian pressure grows with the load (Ph^1.03 in the Xu fit)" if law == "xu" else
+                    "the Hertzian pressure grows with the load and the film parameter falls with it (more "
+                    "boundary share)") if vl and min(vl) > 0 else "mean mu does not rise at every speed"})
+        out.append({
+            "seed": "000", "finding": "mu decreases with increasing rotational speed", "model": model,
+            "value": {"rel_change_smallest": min(vs) if vs else None, "rel_change_largest": max(vs) if vs else None,
+                      "speeds": [sp[0], sp[-1]], "rel_change_at_torque": d_speed,
+                      "criterion": "mean mu lower at the highest speed than at the lowest, at every torque"},
+            "reproduced": bool(vs) and max(vs) < 0,
+            "why": ("the slide-to-roll ratio does not change with speed, the entrainment speed does "
+                    "(Ve^-0.10 in the Xu fit)" if law == "xu" else
+                    "the film parameter grows with the entrainment speed and moves the load from the asperities "
+                    "(mu_bd = 0.15) to the film") if vs and max(vs) < 0 else "mean mu does not fall at every torque"})
+        w0, w1 = _ends(sp, SEED_SPEEDS)
+        T0, T1 = _ends(tq, SEED_TORQUES)
+        d_speed2 = _changes(R, law, w0, w1, tq, along_speed=True)
+        d_load2 = _changes(R, law, T0, T1, sp, along_speed=False)
+        vs2 = [v for v in d_speed2.values() if v is not None]
+        vl2 = [v for v in d_load2.values() if v is not None]
+        rep = bool(vs2) and max(vs2) <= FALL_SIGNIFICANT
+        out.append({
+            "seed": "002", "finding": "mean mu falls significantly with speed (e.g. 1000 -> 5000 rpm)", "model": model,
+            "value": {"rel_change_smallest": min(vs2) if vs2 else None, "rel_change_largest": max(vs2) if vs2 else None,
+                      "speeds": [w0, w1], "rel_change_at_torque": d_speed2,
+                      "criterion": f"a fall of at least {-100 * FALL_SIGNIFICANT:g} % at every torque"},
+            "reproduced": bool(rep),
+            "why": ("the hypoid study's mechanism: lambda and f_lambda grow with speed, the load moves to the "
+                    "low-shear film" if rep and law == "mixed" else
+                    f"the Xu fit's Ve^-0.10 alone: {w1 / w0:g} x the speed gives {(w1 / w0) ** -0.1 - 1:+.0%} "
+                    "(the slide-to-roll ratio and the pressure do not change with speed)"
+                    if rep else "the Xu fit depends on the entrainment speed only as Ve^-0.10: a fall of "
+                    f"{-100 * max(vs2):.0f} % at most" if vs2 and law == "xu" else "no significant fall")})
+        rep = bool(vl2) and all(0.0 < v <= RISE_SLIGHT for v in vl2)
+        out.append({
+            "seed": "002", "finding": "mean mu rises very slightly with load (e.g. 50 -> 2000 N.m)", "model": model,
+            "value": {"rel_change_smallest": min(vl2) if vl2 else None, "rel_change_largest": max(vl2) if vl2 else None,
+                      "torques": [T0, T1], "rel_change_at_speed": d_load2,
+                      "criterion": f"a rise of 0-{100 * RISE_SLIGHT:g} % at every speed"},
+            "reproduced": bool(rep),
+            "why": ("a small rise at every speed" if rep else
+                    f"the direction is reproduced but not the size (up to {100 * max(vl2):+.0f} %): the Xu fit grows "
+                    "with the Hertzian pressure (~Ph^1.03, Ph ~ sqrt(load)) on this line contact"
+                    + (", and lambda falls with load" if law == "mixed" else "")
+                    if vl2 and min(vl2) > 0 else "mean mu does not rise at every speed")})
+        p2p = valid("mu_mesh_p2p_pct")
+        rep = bool(p2p) and max(p2p) < CYCLE_P2P_PCT
+        out.append({
+            "seed": "002", "finding": "mu varies very little within a mesh cycle", "model": model,
+            "value": {"mesh_mu_p2p_pct_largest": max(p2p) if p2p else None,
+                      "mesh_mu_p2p_pct_smallest": min(p2p) if p2p else None,
+                      "criterion": f"peak-to-peak of the mesh's load-weighted mean mu over the window < "
+                                   f"{CYCLE_P2P_PCT:g} % of its mean at every point"},
+            "reproduced": bool(rep),
+            "why": ("on this helical pair the contact lines cross the pitch point at every instant, so the mesh "
+                    "average over all contacts stays nearly constant although each contact's mu goes through "
+                    "zero (the hypoid study's reason is its kinematics: the sliding does not reverse)" if rep else
+                    "each contact's mu goes through zero at the pitch point and the number of loaded slices "
+                    "changes over the cycle, so the mesh average swings (the hypoid's sliding does not reverse)")})
+        if law == "mixed":
+            lam = {f"{T:g}": (R[(law, sp[-1], T)].get("lambda_mean") or 0.0) / R[(law, sp[0], T)]["lambda_mean"]
+                   if R[(law, sp[0], T)].get("lambda_mean") else None for T in tq}
+            vlam = [v for v in lam.values() if v is not None]
+            regs = sorted({r["regime"] for r in L if r.get("regime")})
+            rep = bool(vlam) and min(vlam) > 1.0
+            out.append({
+                "seed": "002", "finding": "speed raises the film parameter lambda and moves the load to the film",
+                "model": model,
+                "value": {"lambda_ratio_smallest": min(vlam) if vlam else None,
+                          "lambda_ratio_largest": max(vlam) if vlam else None, "speeds": [sp[0], sp[-1]],
+                          "lambda_ratio_at_torque": lam, "regimes_seen": regs,
+                          "criterion": "load-weighted mean lambda at the highest speed / at the lowest > 1 at every torque"},
+                "reproduced": bool(rep),
+                "why": ("the film thickness grows with the entrainment speed (U^0.70); regimes seen: "
+                        + ", ".join(regs)) if rep else "lambda does not grow with speed at every torque"})
+    return out
+
+
 def run(args) -> dict:
     out = runner.out_dir(args, NAME)
     q = args.quick
@@ -192,21 +408,29 @@ def run(args) -> dict:
            for law in s["laws"] for w in s["speeds"] for T in s["torques"]]
     log: dict = {}
     res = runner.map_points(map_point, pts, args, key=_key, out=out, desc="mu-map", log=log)
-    rows = [_row(r) for r in res]
-    runner.write_csv(out / "map.csv", rows, SCALARS)
-    tr = trends(rows, s["laws"], s["speeds"], s["torques"])
     from ..parameters import resolve
+    from ..geometry import build_geometry
     import warnings
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         p = resolve(s["case"], overrides=s["overrides"] or None)
+    s_pitch = float(build_geometry(p).s_pitch)
+    rows = [dict(_row(r), **path_metrics(r, s_pitch)) for r in res]
+    runner.write_csv(out / "map.csv", rows, SCALARS + PATH_METRICS)
+    tr = trends(rows, s["laws"], s["speeds"], s["torques"])
+    model = {"case": s["case"], "viscosity_Pa_s": p["viscosity"], "roughness_m": p["roughness"],
+             "mu_boundary": p["mu_boundary"], "stick_slip": False,
+             "drive": "speed_pi" if s["drive"] == "pi" else "constant torque"}
+    if s["overrides"]:
+        model["overrides"] = dict(s["overrides"])
+    fnd = findings(rows, s, model, 1e3 * s_pitch)
     summary = {
         "study": NAME, "source_studies": ["Stick-slip dynamics of a helical gear pair with time-varying friction", "Effect of Time-Varying Friction on Hypoid Bevel Gear Dynamics"], "case": s["case"], "settings": s,
         "lubricant": {"viscosity_Pa_s": p["viscosity"], "roughness_m": p["roughness"],
                       "pv_coeff": p["pv_coeff"], "mu_boundary": p["mu_boundary"], "mu_cap": p["mu_cap"]},
-        "points": [dict(_row(r), key=_key(pt)) for r, pt in zip(res, pts)],
-        "csv": "map.csv",
-        "trends": tr,
+        "points": [dict(row, key=_key(pt)) for row, pt in zip(rows, pts)],
+        "csv": "map.csv", "s_pitch_m": s_pitch,
+        "trends": tr, "findings": fnd,
         "statement": " ".join(tr[l]["statement_speed"] + "; " + tr[l]["statement_load"] + "." for l in tr),
         "run": {"computed": log.get("computed", []), "cached": log.get("cached", []),
                 "failed": log.get("failed", {})},
