@@ -23,7 +23,8 @@ Per point (docs/study_hypoid.md):
   (about the mean) and the RMS of the difference of the vibrations, all relative to the RMS
   vibration with constant mu, in %.
 
-Outputs in ``--out``: summary.json (``findings``: what is reproduced of the hypoid study),
+Outputs in ``--out``: summary.json (``findings``: each statement of the hypoid study per series and
+comparison, {"seed", "finding", "model", "value", "reproduced", "why"}),
 points.csv, mu_cycle.csv, points/*.json|npz, mu_cycle.png, mu_trends.png, dynamics.png.
 """
 from __future__ import annotations
@@ -203,9 +204,37 @@ def _rel(a, b):
     return (b - a) / a if a else None
 
 
-def findings(rows: list[dict], series: list[str], speeds, torques) -> tuple[list[dict], dict]:
-    """The hypoid study's statements, tested on the numbers of each series."""
+P2P_MAX_PCT = 20.0  # "varies little over a mesh cycle": phase-folded peak-to-peak below 20 % of the mean
+FALL_MIN = -0.10  # "falls notably with speed": at least 10 % at every torque
+RISE_MAX = 0.30  # "very slight increase with load": 0-30 % at every speed
+RMS_MAX_PCT = 5.0  # "barely changed": the vibration RMS of every signal within 5 %
+
+
+def _model(series: str, overrides: dict, comparison: str | None = None) -> dict:
+    """The option set of a finding: the case, the series' lubricant, friction ``mixed`` and, for a
+    comparison, the constant-mu run it is compared with."""
+    import warnings
+    from ..parameters import resolve
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        p = resolve(CASE, overrides=dict(SERIES[series], **overrides) or None)
+    m = {"case": CASE, "series": series, **SERIES[series], "friction_model": "mixed",
+         "viscosity": p["viscosity"], "roughness": p["roughness"], "drive": "speed_pi"}
+    if overrides:
+        m["overrides"] = dict(overrides)
+    if comparison == "c01":
+        m["compared_with"] = {"friction_model": "constant", "mu_const": MU_CONST}
+    elif comparison == "cavg":
+        m["compared_with"] = {"friction_model": "constant", "mu_const": "the mean of mu_mix at each point"}
+    return m
+
+
+def findings(rows: list[dict], series: list[str], speeds, torques, overrides: dict | None = None
+             ) -> tuple[list[dict], dict]:
+    """The hypoid study's statements, tested on the numbers of each series:
+    {"seed", "finding", "model", "value", "reproduced", "why"} (and the trends per series)."""
     out, trends = [], {}
+    overrides = overrides or {}
     sp, tq = sorted(speeds), sorted(torques)
     for s in series:
         R = {(r["rpm"], r["torque"]): r for r in rows if r["series"] == s}
@@ -226,38 +255,86 @@ def findings(rows: list[dict], series: list[str], speeds, torques) -> tuple[list
                      "mu_range": [min(mus), max(mus)], "regimes": regimes,
                      "max_abs_rms_change_pct": dyn, "max_diff_rms_pct": diff, "max_abs_mean_change_pct": mean_sh}
         tag = f"[{s}]"
-        ok = max(p2p) < 20.0
-        out.append({"series": s, "statement": "mu_mix varies little over a mesh cycle",
-                    "reproduced": ok,
-                    "detail": f"{tag} peak-to-peak of the phase-folded mu_mix {min(p2p):.1f}-{max(p2p):.1f} % of its "
-                              f"mean at the {len(p2p)} operating points (criterion < 20 %); mean mu_mix "
-                              f"{min(mus):.4f}-{max(mus):.4f}, lambda {min(lam):.2f}-{max(lam):.2f} ({', '.join(regimes)})"})
+        model = _model(s, overrides)
+        ok = max(p2p) < P2P_MAX_PCT
+        out.append({
+            "seed": "002", "finding": "mu_mix varies little over a mesh cycle", "model": model,
+            "value": {"mu_cycle_p2p_pct_largest": max(p2p), "mu_cycle_p2p_pct_smallest": min(p2p), "n_points": len(p2p),
+                      "mu_mean_range": [min(mus), max(mus)], "lambda_range": [min(lam), max(lam)], "regimes": regimes,
+                      "criterion": f"peak-to-peak of the phase-folded mu_mix < {P2P_MAX_PCT:g} % of its mean at every "
+                                   "point"},
+            "reproduced": bool(ok),
+            "why": ("the study's reason: the hypoid sliding runs mostly along the tooth and does not reverse over "
+                    "the engagement; here every pair also contacts at the mean point (built-in geometry), so only "
+                    "the load sharing between the pairs changes over a cycle" if ok else
+                    "the load sharing between the pairs changes mu_mix over the cycle by more than the criterion")
+                   + f". {tag} peak-to-peak {min(p2p):.1f}-{max(p2p):.1f} % of the mean at the {len(p2p)} operating "
+                     f"points; mean mu_mix {min(mus):.4f}-{max(mus):.4f}, lambda {min(lam):.2f}-{max(lam):.2f} "
+                     f"({', '.join(regimes)})"})
         vs = [v for v in d_speed.values() if v is not None]
-        ok = bool(vs) and all(v <= -0.1 for v in vs)
-        out.append({"series": s, "statement": "mean mu falls notably with speed", "reproduced": ok,
-                    "detail": f"{tag} {sp[0]:g} -> {sp[-1]:g} rpm: "
-                              + ", ".join(f"{T} N.m {v * 100:+.0f} %" for T, v in d_speed.items())
-                              + " (criterion: a fall of at least 10 % at every torque)"})
+        ok = bool(vs) and all(v <= FALL_MIN for v in vs)
+        out.append({
+            "seed": "002", "finding": "mean mu falls notably with speed", "model": model,
+            "value": {"speeds": [sp[0], sp[-1]], "rel_change_at_torque": d_speed,
+                      "rel_change_largest": max(vs) if vs else None, "rel_change_smallest": min(vs) if vs else None,
+                      "criterion": f"a fall of at least {-100 * FALL_MIN:g} % at every torque"},
+            "reproduced": bool(ok),
+            "why": ("the study's mechanism: lambda grows with the entrainment speed and shifts the load to the "
+                    "low-shear film" if ok else "the film parameter does not move enough load to the film over "
+                    "this speed range")
+                   + f". {tag} {sp[0]:g} -> {sp[-1]:g} rpm: "
+                   + ", ".join(f"{T} N.m {v * 100:+.0f} %" for T, v in d_speed.items() if v is not None)})
         vl = [v for v in d_load.values() if v is not None]
-        slight = bool(vl) and all(0.0 < v <= 0.3 for v in vl)
-        out.append({"series": s, "statement": "mean mu rises very slightly with load", "reproduced": slight,
-                    "detail": f"{tag} {tq[0]:g} -> {tq[-1]:g} N.m: "
-                              + ", ".join(f"{w} rpm {v * 100:+.0f} %" for w, v in d_load.items())
-                              + " (criterion: a rise of 0-30 % at every speed)"})
+        slight = bool(vl) and all(0.0 < v <= RISE_MAX for v in vl)
+        rises = bool(vl) and all(v > 0.0 for v in vl)
+        out.append({
+            "seed": "002", "finding": "mean mu rises very slightly with load", "model": model,
+            "value": {"torques": [tq[0], tq[-1]], "rel_change_at_speed": d_load,
+                      "rel_change_largest": max(vl) if vl else None, "rel_change_smallest": min(vl) if vl else None,
+                      "criterion": f"a rise of 0-{100 * RISE_MAX:g} % at every speed"},
+            "reproduced": bool(slight),
+            "why": ("a small rise at every speed" if slight else
+                    "the direction is reproduced, not the size: the Xu fit behind mu_EHL grows with the Hertzian "
+                    "pressure (~Ph^1.03) and lambda falls with load" if rises else
+                    "mean mu does not rise at every speed (it peaks at an intermediate load)")
+                   + f". {tag} {tq[0]:g} -> {tq[-1]:g} N.m: "
+                   + ", ".join(f"{w} rpm {v * 100:+.0f} %" for w, v in d_load.items() if v is not None)})
         for run, what in (("cavg", "its own mean (a constant, average coefficient, as the hypoid study compares)"),
                           ("c01", f"mu = {MU_CONST}")):
             worst = max(dyn[run].values())
-            out.append({"series": s, "comparison": run,
-                        "statement": "the dynamic response is barely changed by time-varying vs constant mu",
-                        "reproduced": worst < 5.0,
-                        "detail": f"{tag} mu_mix against {what}: vibration RMS changes by at most "
-                                  + ", ".join(f"{k} {v:.1f} %" for k, v in dyn[run].items())
-                                  + "; waveform differences (RMS of the difference of the vibrations) up to "
-                                  + ", ".join(f"{k} {v:.1f} %" for k, v in diff[run].items())
-                                  + "; mean shifts up to "
-                                  + ", ".join(f"{k} {v:.0f} %" for k, v in mean_sh[run].items())
-                                  + " of the vibration RMS (criterion: vibration RMS within 5 %)"})
+            ok = worst < RMS_MAX_PCT
+            ratio = MU_CONST / max(mus) if max(mus) > 0 else None
+            out.append({
+                "seed": "002", "finding": "the dynamic response is barely changed by time-varying vs constant mu",
+                "model": _model(s, overrides, run),
+                "value": {"worst_abs_rms_change_pct": worst, "max_abs_rms_change_pct": dyn[run],
+                          "max_diff_rms_pct": diff[run], "max_abs_mean_change_pct": mean_sh[run],
+                          "criterion": f"the vibration RMS of every signal ({', '.join(SIGNALS)}) within "
+                                       f"{RMS_MAX_PCT:g} % at every point"},
+                "reproduced": bool(ok),
+                "why": ("the time variation of mu_mix is small and the friction force small against the mesh force: "
+                        "what the dynamics see is the mean" if ok and run == "cavg" else
+                        "the time variation of mu is marginal, but the level is not" if ok else
+                        f"mu = {MU_CONST} is {ratio:.0f} or more times the actual mean mu_mix: the friction force's "
+                        "own projection on the fixed frame changes the force components (the friction level, not "
+                        "its time variation)" if run == "c01" and ratio else
+                        "the time variation of mu_mix changes the vibration")
+                       + f". {tag} mu_mix against {what}: vibration RMS changes by at most "
+                       + ", ".join(f"{k} {v:.1f} %" for k, v in dyn[run].items())
+                       + "; waveform differences (RMS of the difference of the vibrations) up to "
+                       + ", ".join(f"{k} {v:.1f} %" for k, v in diff[run].items())
+                       + "; mean shifts up to "
+                       + ", ".join(f"{k} {v:.0f} %" for k, v in mean_sh[run].items()) + " of the vibration RMS"})
     return out, trends
+
+
+def statement(fnd: list[dict]) -> str:
+    """One line: every finding, its series (and comparison run) and whether it is reproduced."""
+    def comp(f):
+        c = f["model"].get("compared_with")
+        return "" if c is None else (", c01" if c["mu_const"] == MU_CONST else ", cavg")
+    return "; ".join(f"{f['finding']} [{f['model']['series']}{comp(f)}]: "
+                     f"{'reproduced' if f['reproduced'] else 'not reproduced'}" for f in fnd)
 
 
 def run(args) -> dict:
@@ -284,13 +361,12 @@ def run(args) -> dict:
     for r in res:
         cyc[f"{r['series']}_rpm{r['rpm']:g}_T{r['torque']:g}"] = fold(r["phase"], r["mu"])
     runner.write_csv(out / "mu_cycle.csv", cyc)
-    fnd, tr = findings(rows, s["series"], s["speeds"], s["torques"])
+    fnd, tr = findings(rows, s["series"], s["speeds"], s["torques"], s["overrides"])
     summary = {
         "study": NAME, "source_studies": [SOURCE], "case": CASE, "settings": s,
         "points": [dict(row, key=_key(pt)) for row, pt in zip(rows, pts)],
         "csv": ["points.csv", "mu_cycle.csv"], "trends": tr, "findings": fnd,
-        "statement": "; ".join(f"{f['statement']} [{f['series']}{', ' + f['comparison'] if 'comparison' in f else ''}]: "
-                               f"{'reproduced' if f['reproduced'] else 'not reproduced'}" for f in fnd),
+        "statement": statement(fnd),
         "run": {"computed": log.get("computed", []), "cached": log.get("cached", []), "failed": log.get("failed", {})},
         "wall_time": time.perf_counter() - t_start,
     }
