@@ -303,7 +303,7 @@ def findings(rows: list[dict], series: list[str], speeds, torques, overrides: di
                           ("c01", f"mu = {MU_CONST}")):
             worst = max(dyn[run].values())
             ok = worst < RMS_MAX_PCT
-            ratio = MU_CONST / max(mus) if max(mus) > 0 else None
+            ratio = (MU_CONST / max(mus), MU_CONST / min(mus)) if min(mus) > 0 else None
             out.append({
                 "seed": "002", "finding": "the dynamic response is barely changed by time-varying vs constant mu",
                 "model": _model(s, overrides, run),
@@ -315,7 +315,8 @@ def findings(rows: list[dict], series: list[str], speeds, torques, overrides: di
                 "why": ("the time variation of mu_mix is small and the friction force small against the mesh force: "
                         "what the dynamics see is the mean" if ok and run == "cavg" else
                         "the time variation of mu is marginal, but the level is not" if ok else
-                        f"mu = {MU_CONST} is {ratio:.0f} or more times the actual mean mu_mix: the friction force's "
+                        f"mu = {MU_CONST} is {ratio[0]:.1f}-{ratio[1]:.1f} times the actual mean mu_mix: the friction "
+                        "force's "
                         "own projection on the fixed frame changes the force components (the friction level, not "
                         "its time variation)" if run == "c01" and ratio else
                         "the time variation of mu_mix changes the vibration")
