@@ -84,3 +84,68 @@ def test_bad_option_one_line_error(capsys, tmp_path, bad, word):
     assert main(["study", "tribo-dynamics", "--out", str(tmp_path), *ARGS, *bad]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and word in err[0]
+
+
+def _peak(x, y):
+    """The largest sample, or the vertex of the parabola through it and its neighbours."""
+    i = int(np.argmax(y))
+    if 0 < i < len(x) - 1:
+        a, b, c = np.polyfit(x[i - 1:i + 2], y[i - 1:i + 2], 2)
+        if a < 0:
+            return -b / (2 * a), c - b * b / (4 * a)
+    return x[i], y[i]
+
+
+def test_findings_recomputed_from_the_saved_histories(result):
+    """The summary's findings list: every value and verdict from tribo_<point>.npz and sweep.csv, by
+    hand (criteria typed in here)."""
+    out, s = result
+    F = s["findings"]
+    assert all(set(f) == {"seed", "finding", "model", "value", "reproduced", "why"} for f in F)
+    assert all(f["seed"] == "001" and isinstance(f["reproduced"], bool) and f["why"] for f in F)
+    assert len(F) == 4 * 2 + 1  # four per coupled point, the resonance peaks of the table law
+    by = {(f["finding"], f["model"].get("point")): f for f in F}
+    for name in ("operating", "resonance"):
+        d = np.load(out / f"tribo_{name}.npz")
+        fl = {k: (np.nanmax(d[k]) - np.nanmin(d[k])) / np.nanmean(d[k]) for k in ("mu_dyn", "mu_static")}
+        f = by[("under dynamic load mu fluctuates substantially over a mesh cycle", name)]
+        assert f["model"]["w_pinion"] == s["points"][name]["w"] and f["model"]["case"] == "helical_hshl"
+        assert f["value"]["mu_t_fluctuation_dynamic"] == pytest.approx(fl["mu_dyn"], rel=1e-9)
+        assert f["value"]["mu_t_fluctuation_static"] == pytest.approx(fl["mu_static"], rel=1e-9)
+        assert f["reproduced"] == (fl["mu_dyn"] >= 0.1)
+        md, ms = d["mu_contacts_dyn"], d["mu_contacts_static"]
+        both = np.isfinite(md) & np.isfinite(ms)
+        ratio, share = np.nanmean(md) / np.nanmean(ms), np.mean(md[both] < ms[both])
+        f = by[("the dynamic mu is generally lower than under static load", name)]
+        assert f["value"]["mu_mean_ratio"] == pytest.approx(ratio, rel=1e-9)
+        assert f["value"]["share_mu_lower"] == pytest.approx(share, rel=1e-12)
+        assert f["reproduced"] == (ratio <= 0.99 and share > 0.5)
+        hd, hs = d["h_contacts_dyn"], d["h_contacts_static"]
+        ok = np.isfinite(hd) & np.isfinite(hs)
+        cv = {k: np.nanstd(h) / np.nanmean(h) for k, h in (("dyn", hd), ("static", hs))}
+        f = by[("under dynamic load the film is more variable and thinner at certain instants", name)]
+        r = np.min(hd[ok] / hs[ok])
+        assert f["value"]["h_ratio_min"] == pytest.approx(r, rel=1e-12)
+        assert f["value"]["h_min_cv_dynamic"] == pytest.approx(cv["dyn"], rel=1e-9)
+        assert f["value"]["h_min_cv_static"] == pytest.approx(cv["static"], rel=1e-9)
+        assert f["reproduced"] == (r < 0.95 and cv["dyn"] > cv["static"])
+        Fd, Fs = d["F_mesh_dyn"], d["F_mesh_static"]
+        f = by[("the dynamic load oscillates around the nominal static load", name)]
+        assert f["value"]["F_mesh_mean_over_static"] == pytest.approx(Fd.mean() / Fs.mean(), rel=1e-9)
+        assert f["value"]["F_mesh_min_over_static"] == pytest.approx(Fd.min() / Fs.mean(), rel=1e-6)
+        assert f["value"]["F_mesh_max_over_static"] == pytest.approx(Fd.max() / Fs.mean(), rel=1e-6)
+        assert f["reproduced"] == (abs(Fd.mean() / Fs.mean() - 1) < 0.05 and Fd.min() < Fs.mean() < Fd.max())
+    # the resonance peaks without friction and with the table law, from sweep.csv
+    from gearmesh_fmu.studies import runner
+    rows = runner.read_csv(out / "sweep.csv")
+    w = np.array([r["w"] for r in rows])
+    f = by[("coupling the friction makes the resonance peaks more pronounced and shifts them slightly", None)]
+    assert f["model"]["friction"].startswith("table law")
+    (x0, y0), (x1, y1) = (_peak(w, np.array([r[f"{m}_dte_std"] for r in rows])) for m in ("none", "table"))
+    shift, rise = 100 * (x1 / x0 - 1), 100 * (y1 / y0 - 1)
+    assert f["value"]["dte_std_peak_speed_shift_pct"] == pytest.approx(shift, abs=1e-6)
+    assert f["value"]["dte_std_peak_height_change_pct"] == pytest.approx(rise, abs=1e-6)
+    assert f["reproduced"] == (rise >= 1.0 and abs(shift) >= 0.2)
+    # the resonance: the film under dynamic load thinner at some instant (0.78 x with the defaults)
+    assert by[("under dynamic load the film is more variable and thinner at certain instants",
+               "resonance")]["value"]["h_ratio_min"] < 0.95

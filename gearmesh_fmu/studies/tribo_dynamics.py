@@ -13,8 +13,9 @@ transient EHL along the path of contact -> mu^(k+1)(t), until mu and F_mesh chan
   (the uncoupled dynamics), with the table law (the fast path) and with the converged coupling;
   peak speed and height of each.
 
-Outputs in ``--out``: summary.json (iterations, residuals and times per iteration, the findings,
-the sweep and its peaks, what is reproduced of the source study), sweep.csv, tribo_<point>.npz
+Outputs in ``--out``: summary.json (iterations, residuals and times per iteration, the findings of
+every point, the sweep and its peaks, what is reproduced of the source study: ``findings``, one
+{"seed", "finding", "model", "value", "reproduced", "why"} per finding and point or friction mode), sweep.csv, tribo_<point>.npz
 (time histories), mu_film_<point>.png, sweep.png.  Every point is stored in ``points/`` as it
 finishes (a rerun after Ctrl-C resumes).
 """
@@ -179,6 +180,114 @@ def _statements(pts: dict, peaks: dict) -> dict:
     return st
 
 
+SOURCE = "Analysis of Friction Dynamic Characteristics of High-Speed and Heavy-Load Helical Gear Transmission"
+MU_FLUCTUATION_MIN = 0.10  # "substantial fluctuations over a mesh cycle": (max - min)/mean of mu_t >= 10 %
+MU_LOWER = 0.99  # "generally lower": the mean at least 1 % lower and lower at more than half of the samples
+H_THINNER = 0.95  # "thinner at certain instants": h_min,dynamic / h_min,static below 0.95 at some sample
+F_AROUND = 0.05  # "oscillates around the nominal static load": mean within 5 %, min below and max above it
+PEAK_RISE_PCT = 1.0  # "resonance peaks more pronounced": the peak height rises by at least 1 % ...
+PEAK_SHIFT_PCT = 0.2  # ... "at slightly shifted frequencies": and its speed moves by at least 0.2 %
+
+
+def summary_findings(points: dict, peaks: dict, s: dict) -> list[dict]:
+    """The source study's findings, each per point (operating point, resonance) or per friction
+    mode of the sweep (table law, coupled): {"seed", "finding", "model", "value", "reproduced", "why"},
+    built from ``tribo.findings`` of every point (``points[name]``, with its ``F_mesh_dyn`` history)
+    and from the sweep peaks."""
+    out = []
+    base = {"case": CASE, "friction": "coupled iteration: dynamics - transient mixed EHL per contact",
+            "cycles": s["cycles"], "samples_per_cycle": s["samples_per_cycle"], "tol": s["tol"]}
+    if s["overrides"]:
+        base["overrides"] = dict(s["overrides"])
+    for name, r in points.items():
+        f = r["findings"]
+        d, st = f["dynamic"], f["static"]
+        model = dict(base, point=name, w_pinion=r["w"], compared_with="static-load reference (same angles and "
+                                                                      "kinematics, the static contact loads)")
+        fl = d["mu_t_fluctuation"]
+        rep = fl >= MU_FLUCTUATION_MIN
+        out.append({
+            "seed": "001", "finding": "under dynamic load mu fluctuates substantially over a mesh cycle",
+            "model": model,
+            "value": {"mu_t_fluctuation_dynamic": fl, "mu_t_fluctuation_static": st["mu_t_fluctuation"],
+                      "mu_t_min": d["mu_t_min"], "mu_t_max": d["mu_t_max"],
+                      "criterion": f"(max - min)/mean of the load-weighted mean mu over the window >= "
+                                   f"{MU_FLUCTUATION_MIN:g}"},
+            "reproduced": bool(rep),
+            "why": ("the contacts unload and overload with the mesh-mode vibration"
+                    if rep and fl > 2 * st["mu_t_fluctuation"] else
+                    "mostly the fluctuation under static load too: the kinematics along the path and the changing "
+                    "load sharing" if rep else "the load and the kinematics hardly change over the cycle")})
+        lower = f["mu_mean_ratio"] <= MU_LOWER and f["share_mu_lower"] > 0.5
+        out.append({
+            "seed": "001", "finding": "the dynamic mu is generally lower than under static load", "model": model,
+            "value": {"mu_mean_ratio": f["mu_mean_ratio"], "mu_eff_ratio": f["mu_eff_ratio"],
+                      "share_mu_lower": f["share_mu_lower"],
+                      "criterion": f"mean mu over the loaded contact samples at most {MU_LOWER:g} x the static "
+                                   "one and mu_dynamic < mu_static at more than half of them"},
+            "reproduced": bool(lower),
+            "why": ("the dynamic load lowers mu at most samples" if lower else
+                    "in this isothermal model mu rises with the line load (the pressure-viscosity rise of the Eyring "
+                    "stress), so overloads raise mu where the load is; the source study's lower dynamic mu (film "
+                    "damping, transient mixed regime) may need a thermal film" if f["mu_mean_ratio"] >= 1.0 else
+                    "dynamic and static mu agree to "
+                    f"{100 * abs(f['mu_mean_ratio'] - 1):.2f} %: the load varies too little to move mu")})
+        thin = f["h_ratio_min"] < H_THINNER and d["h_min_cv"] > st["h_min_cv"]
+        out.append({
+            "seed": "001", "finding": "under dynamic load the film is more variable and thinner at certain instants",
+            "model": model,
+            "value": {"h_ratio_min": f["h_ratio_min"], "h_ratio_max": f["h_ratio_max"],
+                      "h_min_cv_dynamic": d["h_min_cv"], "h_min_cv_static": st["h_min_cv"],
+                      "h_min_min_ratio": f["h_min_min_ratio"],
+                      "criterion": f"h_min dynamic/static at the same contact and instant below {H_THINNER:g} "
+                                   "somewhere, and a larger coefficient of variation of h_min"},
+            "reproduced": bool(thin),
+            "why": ("the film follows the dynamic load (h ~ w^-0.13 and the squeeze of the transient EHL)" if thin else
+                    f"the mesh force varies by {100 * (d['F_mesh_max'] / st['F_mesh_mean'] - 1):+.0f} / "
+                    f"{100 * (d['F_mesh_min'] / st['F_mesh_mean'] - 1):+.0f} % of the static load here: the film "
+                    "(h ~ w^-0.13) changes by a few % at most")})
+        F_dyn = np.asarray(r["F_mesh_dyn"], float)  # the signed mesh force (back-flank contact counts < 0)
+        ratio = float(F_dyn.mean()) / st["F_mesh_mean"]
+        around = abs(ratio - 1) < F_AROUND and d["F_mesh_min"] < st["F_mesh_mean"] < d["F_mesh_max"]
+        out.append({
+            "seed": "001", "finding": "the dynamic load oscillates around the nominal static load", "model": model,
+            "value": {"F_mesh_mean_over_static": ratio, "F_mesh_min_over_static": d["F_mesh_min"] / st["F_mesh_mean"],
+                      "F_mesh_max_over_static": d["F_mesh_max"] / st["F_mesh_mean"], "F_static_N": st["F_mesh_mean"],
+                      "criterion": f"mean dynamic mesh force within {100 * F_AROUND:g} % of the static one, its "
+                                   "minimum below and its maximum above it"},
+            "reproduced": bool(around),
+            "why": ("the mesh carries the torque on average; the vibration adds the oscillation"
+                    + (" (down to back-flank contact at the resonance)" if d["F_mesh_min"] < 0 else "")
+                    if around else "the mean mesh force departs from the torque balance")})
+    if peaks:
+        for mode in [m for m in ("table", "coupled") if m in peaks]:
+            val = {}
+            for k in ("dte_std", "F_std"):
+                a, b = peaks["none"][k], peaks[mode][k]
+                val[f"{k}_peak_speed_shift_pct"] = 100 * (b["speed"] / a["speed"] - 1)
+                val[f"{k}_peak_height_change_pct"] = 100 * (b["value"] / a["value"] - 1)
+                val[f"{k}_peak_speed_none"] = a["speed"]
+                val[f"{k}_peak_speed_{mode}"] = b["speed"]
+            val["criterion"] = (f"the DTE peak with friction at least {PEAK_RISE_PCT:g} % higher and at least "
+                                f"{PEAK_SHIFT_PCT:g} % away in speed from the peak without friction")
+            rep = (val["dte_std_peak_height_change_pct"] >= PEAK_RISE_PCT
+                   and abs(val["dte_std_peak_speed_shift_pct"]) >= PEAK_SHIFT_PCT)
+            out.append({
+                "seed": "001", "finding": "coupling the friction makes the resonance peaks more pronounced and "
+                                          "shifts them slightly",
+                "model": dict(base, friction=("coupled iteration" if mode == "coupled" else
+                                              "table law (steady EHL at the dynamic load)"),
+                              sweep_speeds=list(s["speeds"]), sweep_cycles=s["sweep_cycles"],
+                              compared_with="friction none (the uncoupled dynamics)"),
+                "value": val, "reproduced": bool(rep),
+                "why": ("the friction moves and raises the peak" if rep else
+                        f"mu of about 0.014 acts across the line of action: the peak moves by "
+                        f"{val['dte_std_peak_speed_shift_pct']:+.2f} % in speed and changes by "
+                        f"{val['dte_std_peak_height_change_pct']:+.2f} % in height; the mean mu is what matters "
+                        "here, and it damps rather than sharpens")})
+    return out
+
+
 def run(args) -> dict:
     from .. import tribo
     out = runner.out_dir(args, NAME)
@@ -203,11 +312,13 @@ def run(args) -> dict:
         np.savez_compressed(out / f"tribo_{name}.npz", **{k: v for k, v in r.items() if isinstance(v, np.ndarray)})
     points = {name: {k: v for k, v in r.items() if not isinstance(v, np.ndarray)} for name, r in coupled.items()}
     statements = _statements(points, peaks)
+    fnd = summary_findings({name: dict(points[name], F_mesh_dyn=coupled[name]["F_mesh_dyn"]) for name in points},
+                           peaks, s)
     summary = {
         "study": NAME,
-        "source_studies": ["Analysis of Friction Dynamic Characteristics of High-Speed and Heavy-Load Helical Gear "
-                           "Transmission"],
+        "source_studies": [SOURCE],
         "case": CASE, "settings": s, "points": points, "sweep": rows, "sweep_peaks": peaks,
+        "findings": fnd,
         "coupled_sweep_iterations": [r.get("coupled_iterations") for r in sweep],
         "reproduced": statements,
         "statement": "; ".join(statements.values()),
