@@ -260,6 +260,7 @@ def summary_findings(points: dict, peaks: dict, s: dict) -> list[dict]:
                     + (" (down to back-flank contact at the resonance)" if d["F_mesh_min"] < 0 else "")
                     if around else "the mean mesh force departs from the torque balance")})
     if peaks:
+        mu_level = float(np.mean([r["findings"]["dynamic"]["mu_eff"] for r in points.values()])) if points else 0.0
         for mode in [m for m in ("table", "coupled") if m in peaks]:
             val = {}
             for k in ("dte_std", "F_std"):
@@ -281,10 +282,11 @@ def summary_findings(points: dict, peaks: dict, s: dict) -> list[dict]:
                               compared_with="friction none (the uncoupled dynamics)"),
                 "value": val, "reproduced": bool(rep),
                 "why": ("the friction moves and raises the peak" if rep else
-                        f"mu of about 0.014 acts across the line of action: the peak moves by "
+                        f"mu of about {mu_level:.3f} acts across the line of action: the peak moves by "
                         f"{val['dte_std_peak_speed_shift_pct']:+.2f} % in speed and changes by "
-                        f"{val['dte_std_peak_height_change_pct']:+.2f} % in height; the mean mu is what matters "
-                        "here, and it damps rather than sharpens")})
+                        f"{val['dte_std_peak_height_change_pct']:+.2f} % in height"
+                        + ("; the friction damps it slightly rather than sharpening it"
+                           if val["dte_std_peak_height_change_pct"] < 0 else ""))})
     return out
 
 
