@@ -1320,6 +1320,12 @@ N_COUT = 8
 COUT_NAMES = ("F", "f_pinion", "v_s", "mu", "s", "stuck", "lambda", "pair")
 
 
+#: the work limit allows a burst of this many nominal steps' worth on top (a contact sliding through
+#: v_s = 0 under a friction law that jumps there, e.g. mixed at low speed and high load, chatters
+#: for a while at every pass: measured 767 steps and iterations within 5 nominal steps)
+WORK_BURST = 50.0
+
+
 @njit(cache=True)
 def runaway(y, ip, rp, dofv, cw, mi, work, nominal):
     """Runaway check, once per step of ``advance`` (limits.py; a limit of 0 is off): 1 a speed
@@ -1327,7 +1333,7 @@ def runaway(y, ip, rp, dofv, cw, mi, work, nominal):
     deviation beyond dofv[DV_QLIM] (bearings, tilts) or the normal deflection of a contact in mesh
     beyond RP_D_LIM (one module plus the backlash) --, 3 the work of the call: more than
     RP_WORK_LIM steps (and event-location iterations, each an RK4 step too) per nominal step beyond
-    the slice entries/exits and output rows (``work`` such steps over ``nominal`` nominal steps
+    the slice entries/exits and output rows, beyond a burst of WORK_BURST nominal steps' worth (``work`` such steps over ``nominal`` nominal steps
     elapsed); 0 none.  cw holds the evaluation at y."""
     n = ip[IP_NDOF]
     ov = 1 + n
@@ -1345,7 +1351,7 @@ def runaway(y, ip, rp, dofv, cw, mi, work, nominal):
             if mi[c, MI_ACTIVE] != 0 and abs(cw[c, CW_DEL]) > dl:
                 return 2
     wl = rp[RP_WORK_LIM]
-    if wl > 0.0 and work > wl * (1.0 + nominal):
+    if wl > 0.0 and work > wl * (WORK_BURST + nominal):
         return 3
     return 0
 

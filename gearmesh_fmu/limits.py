@@ -451,7 +451,7 @@ def describe_runaway(sim, steps: float, kin: float, rows: float, elapsed: float)
         what = (f"the integration stalled: {steps:.0f} steps and event-location iterations ({kin:.0f} "
                 f"slice entries/exits, {rows:.0f} "
                 f"output rows) for {elapsed:.6g} s, more than {lim:g} per nominal step of {sim.h:.3g} s "
-                f"beyond the slice events and rows (chattering contact events)")
+                f"(and a burst of {lim * K.WORK_BURST:g}) beyond the slice events and rows (chattering contact events)")
     return f"runaway at t = {sim.t:.9g} s: {what}"
 
 

@@ -360,8 +360,9 @@ def test_runaway_check_kernel_codes():
     mi[3, K.MI_ACTIVE] = 1
     assert K.runaway(y, m.ip, rp, dofv, cw, mi, 0.0, 1.0) == 2
     mi[3, K.MI_ACTIVE] = 0
-    assert K.runaway(y, m.ip, rp, dofv, cw, mi, 12.0 * (1 + 1e6) + 1, 1e6) == 3
-    assert K.runaway(y, m.ip, rp, dofv, cw, mi, 12.0 * (1 + 1e6) - 1, 1e6) == 0
+    assert K.runaway(y, m.ip, rp, dofv, cw, mi, 12.0 * (K.WORK_BURST + 1e6) + 1, 1e6) == 3
+    assert K.runaway(y, m.ip, rp, dofv, cw, mi, 12.0 * (K.WORK_BURST + 1e6) - 1, 1e6) == 0
+    assert K.runaway(y, m.ip, rp, dofv, cw, mi, 12.0 * (K.WORK_BURST + 1.0) - 1, 1.0) == 0  # a burst
 
 
 def test_runaway_limits_per_dof():

@@ -191,7 +191,7 @@ def test_resume_recomputes_only_missing_point(tmp_path):
     assert main(argv) == 0
     S1 = json.loads((out / "summary.json").read_text())
     keys = sorted(S1["points"]["computed"])
-    assert len(keys) == 7 and not S1["points"]["cached"]  # 2 compare, 3 constraint, 2 pair_crossing sweeps
+    assert len(keys) == 9 and not S1["points"]["cached"]  # 2 compare, 3 constraint, 2 pair_crossing, 2 elastic sweeps
     victim = next(k for k in keys if k.startswith("sweep_rpm3000"))
     (out / "points" / f"{victim}.json").unlink()
     before = {k: (out / "points" / f"{k}.json").stat().st_mtime_ns for k in keys if k != victim}
@@ -218,7 +218,7 @@ def test_dask_scheduler(tmp_path):
                      *argv]) == 0
     a = json.loads((local / "summary.json").read_text())
     b = json.loads((remote / "summary.json").read_text())
-    assert len(b["points"]["computed"]) == 7 and not b["points"]["failed"]
+    assert len(b["points"]["computed"]) == 9 and not b["points"]["failed"]
     for k in ("sweep_speed", "sweep_load"):
         for ra, rb in zip(a[k]["rows"], b[k]["rows"]):
             assert ra["stick_events"] == rb["stick_events"]
