@@ -195,7 +195,7 @@ def test_ctrl_c_in_a_study_keeps_the_finished_points(tmp_path):
     assert m, msg[0]
     done, total = int(m.group(1)), int(m.group(2))
     stored = sorted(Path(f).stem for f in glob.glob(str(out / "points" / "*.json")))
-    assert done == len(stored) >= 1 and total == 10  # 2 comparisons, 5 sweep points, 3 pair_crossing points
+    assert done == len(stored) >= 1 and total == 13  # 2 comparisons, 5 sweep points, 3 pair_crossing, 3 elastic points
     part = json.loads((out / "partial.json").read_text())
     assert part["partial"] is True and sorted(part["done"]) == stored and len(part["missing"]) == total - done
     rows = (out / "partial.csv").read_text().splitlines()
