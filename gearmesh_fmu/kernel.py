@@ -74,8 +74,11 @@ def n_state(n_dof: int) -> int:
 
 # ---- integer parameters ip[]
 (IP_NHALF, IP_P, IP_N, IP_LAW, IP_STIFF, IP_TE, IP_STICK, IP_DRIVE, IP_LOAD, IP_FREEZE, IP_TEGRID,
- IP_NDOF, IP_IREF, IP_MESH) = range(14)
-N_IP = 14
+ IP_NDOF, IP_IREF, IP_MESH, IP_SLICE_EV) = range(15)
+N_IP = 15
+# IP_SLICE_EV: 0 steps land on slice entries/exits; 1 they step over them and the impulse of the
+# entering/leaving slice over the part of the step it was missed or wrongly applied is added
+# (advance, slice_impulse_correction)
 IP_ODOF = N_IP  # then the output roles: ip[IP_ODOF + 2 row + q] (rows OD_*, up to 2 DOFs, -1 = none)
 MESH_PARALLEL, MESH_HYPOID = 0, 1
 
@@ -1045,6 +1048,75 @@ def switch_kinematic_mode(t, y, theta_mode, ip, rp, cs, ci, tec, fpin, fgear, gt
 
 
 @njit(cache=True)
+def slice_impulse_correction(t, y, act0, cwo, ip, rp, cs, ci, dofv, mi, cw, gcur, dv):
+    """slice_events = 'correct': after a kinematic mode switch at (t, y) that the step did not land
+    on, the contacts whose in-mesh flag changed get the impulse the switch time misplaced.  A
+    contact's entry/exit lies at t + tau, tau = (theta_e - theta_ref) / w (s is linear in
+    theta_ref, ds/dtheta = r_b1); over |tau| its force Q_c = -h_c F + g_c f (F, f at t: from the
+    new mode's evaluation cw for an entering contact, from the old one cwo for a leaving contact)
+    was missed (sigma = +1) or applied in excess (sigma = -1).  Equivalent at t: dv = sigma |tau|
+    M^-1 Q_c, du = +-sigma tau^2 / 2 M^-1 Q_c (+ for a past event, - for a future one).  dv holds
+    the velocity change, then the position change (2 n); returns the number corrected."""
+    n = ip[IP_NDOF]
+    ov = 1 + n
+    rb1 = rp[RP_R_B1]
+    w = y[ov + ip[IP_IREF]]
+    ncorr = 0
+    for j in range(2 * n):
+        dv[j] = 0.0
+    if w == 0.0:
+        return 0
+    Pp = ip[IP_P] * rp[RP_P_BT]
+    ga = rp[RP_G_ALPHA]
+    for c in range(cs.shape[0]):
+        a_now = mi[c, MI_ACTIVE]
+        if a_now == act0[c]:
+            continue
+        s_now, umod, pair, tau_h = contact_s(y[0], rp, ip, cs, ci, c)
+        # the nearer boundary (0 or g_alpha), wrapped distance
+        best = BIG
+        for sb in (0.0, ga):
+            d = sb - s_now
+            d -= Pp * math.floor(d / Pp + 0.5)
+            if abs(d) < abs(best):
+                best = d
+        tau = best / (rb1 * w)
+        if a_now != 0:
+            F = cw[c, CW_F]; f = cw[c, CW_F1]; a = cw[c, CW_A]; b = cw[c, CW_B]
+            sig = 1.0 if tau < 0.0 else -1.0  # entered in the past: missed; entering later: excess
+        else:
+            F = cwo[c, 0]; f = cwo[c, 1]; a = cwo[c, 2]; b = cwo[c, 3]
+            sig = -1.0 if tau < 0.0 else 1.0  # left in the past: excess; leaving later: missed
+        if F == 0.0 and f == 0.0:
+            continue
+        ncorr += 1
+        g = ci[c, CI_GROUP]
+        nu = cs[c, CS_NU]
+        at = abs(tau)
+        sq = sig if tau < 0.0 else -sig
+        for j in range(n):
+            Q = -(gcur[g, GV_H0, j] + a * gcur[g, GV_H1, j] + b * gcur[g, GV_H2, j]) * F
+            Q += nu * (gcur[g, GV_G0, j] + a * gcur[g, GV_G1, j] + b * (gcur[g, GV_G2, j] + b * gcur[g, GV_G3, j])) * f
+            acc = Q * dofv[DV_MINV, j]
+            dv[j] += sig * at * acc
+            dv[n + j] += sq * 0.5 * tau * tau * acc
+    return ncorr
+
+
+@njit(cache=True)
+def _total_energy(y, ip, dofv, sij, skc, cw):
+    """Kinetic + structural + mesh (and bristle) elastic energy at (y, cw)."""
+    n = ip[IP_NDOF]
+    ov = 1 + n
+    E = 0.0
+    for j in range(n):
+        E += 0.5 * y[ov + j] * y[ov + j] / dofv[DV_MINV, j]
+    for e in range(sij.shape[0]):
+        E += 0.5 * y[1 + sij[e, 0]] * skc[e, 0] * y[1 + sij[e, 1]]
+    return E + mesh_energy(cw)
+
+
+@njit(cache=True)
 def _rk4(t, y, h, rk, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs):
     """One classical RK4 step from (t, y) with the slope rk[RK_K1] at the start; the result in
     rk[RK_OUT] (rk: one array for the stages, so that the call stays at <= 30 arguments)."""
@@ -1374,6 +1446,8 @@ def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evp
     k1 = rk[RK_K1]; k4 = np.zeros(nstate)
     yt = np.zeros(nstate); yn = np.zeros(nstate); k1n = np.zeros(nstate)
     G0 = np.zeros((nc, 3)); G1 = np.zeros((nc, 3)); Gt = np.zeros((nc, 3))
+    act0 = np.zeros(nc, dtype=np.int64); cwo = np.zeros((nc, 4)); dvc = np.zeros(2 * ip[IP_NDOF])
+    mi2 = np.zeros_like(mi); mf2 = np.zeros_like(mf); st2 = np.zeros_like(st)
     n_rows = 0
     n_rows_max = out.shape[0]
     t_tol = rp[RP_T_TOL]
@@ -1419,19 +1493,37 @@ def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evp
         if t_samp - t < h:
             h = max(t_samp - t, tiny)
         alpha = st[ST_ALPHA]
-        dk = time_to_kinematic_event(y, alpha, h, ip, rp, evph)
-        if dk < h:
-            h = dk
+        if ip[IP_SLICE_EV] == 0:
+            dk = time_to_kinematic_event(y, alpha, h, ip, rp, evph)
+            if dk < h:
+                h = dk
         theta_mode = y[0] + 0.5 * h * y[iw] + 0.125 * alpha * h * h
         if kinematic_mode_changes(theta_mode, ip, rp, cs, ci, mi):
             # apply_kinematic_mode, written out (calls of <= 30 arguments, see MODEL_ARRAYS)
             if not have:
                 evaluate(t, y, k1, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
             e_before = mesh_energy(cw)
+            if ip[IP_SLICE_EV] != 0:
+                for c in range(nc):
+                    act0[c] = mi[c, MI_ACTIVE]
+                    cwo[c, 0] = cw[c, CW_F]; cwo[c, 1] = cw[c, CW_F1]; cwo[c, 2] = cw[c, CW_A]; cwo[c, 3] = cw[c, CW_B]
             switch_kinematic_mode(t, y, theta_mode, ip, rp, cs, ci, tec, fpin, fgear, gtab, ginfo, gsig, mi, mf, gcur, gw, st)
             evaluate(t, y, k1, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
             st[ST_WSWITCH] += e_before - mesh_energy(cw)
             st[ST_NKIN] += 1.0
+            if ip[IP_SLICE_EV] == 1:
+                if slice_impulse_correction(t, y, act0, cwo, ip, rp, cs, ci, dofv, mi, cw, gcur, dvc) > 0:
+                    # the corrected state, its energy change booked with the switch (W_switch)
+                    e0 = _total_energy(y, ip, dofv, sij, skc, cw)
+                    nd = ip[IP_NDOF]
+                    iref = ip[IP_IREF]
+                    dth = dvc[nd + iref]
+                    y[0] += dth
+                    for j in range(nd):
+                        y[1 + nd + j] += dvc[j]
+                        y[1 + j] += dvc[nd + j] - dofv[DV_RATIO, j] * dth
+                    evaluate(t, y, k1, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
+                    st[ST_WSWITCH] += e0 - _total_energy(y, ip, dofv, sij, skc, cw)
             have = True
         if not have:
             evaluate(t, y, k1, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
@@ -1521,9 +1613,24 @@ def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evp
         if dt_out > 0.0 and t >= t_out_next - tiny:
             # W holds the evaluation at (t, y) in the current mode
             if n_rows < n_rows_max:
-                write_output(out[n_rows], t, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, cw, aux, Aw, idx, gcur, gw, gs, st)
-                if want_contacts:
-                    write_contacts(cout[n_rows], cw, mi)
+                if ip[IP_SLICE_EV] != 0 and kinematic_mode_changes(y[0], ip, rp, cs, ci, mi):
+                    # steps over slice events: the step's mode was set at its middle, the row shows
+                    # the slices in mesh at t (a copy of the mode; the switch energy in its W_switch)
+                    mi2[:, :] = mi
+                    mf2[:, :] = mf
+                    st2[:] = st
+                    e_before = mesh_energy(cw)
+                    switch_kinematic_mode(t, y, y[0], ip, rp, cs, ci, tec, fpin, fgear, gtab, ginfo, gsig, mi2, mf2, gcur, gw, st2)
+                    evaluate(t, y, k4, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi2, mf2, ext, cw, aux, Aw, idx, gcur, gw, gs)
+                    st2[ST_WSWITCH] += e_before - mesh_energy(cw)
+                    write_output(out[n_rows], t, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, cw, aux, Aw, idx, gcur, gw, gs, st2)
+                    if want_contacts:
+                        write_contacts(cout[n_rows], cw, mi2)
+                    have = False  # W no longer holds the step's mode
+                else:
+                    write_output(out[n_rows], t, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, cw, aux, Aw, idx, gcur, gw, gs, st)
+                    if want_contacts:
+                        write_contacts(cout[n_rows], cw, mi)
                 n_rows += 1
             t_out_next += dt_out
     return t, n_rows, t_out_next, 0

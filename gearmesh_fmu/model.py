@@ -235,6 +235,7 @@ def build_model(p: dict[str, Any]) -> Model:
     ip[K.IP_NDOF] = n
     ip[K.IP_IREF] = st.iref
     ip[K.IP_MESH] = K.MESH_PARALLEL
+    ip[K.IP_SLICE_EV] = {"land": 0, "correct": 1, "step": 2}[p["slice_events"]]
 
     rp = np.zeros(K.N_RP)
 

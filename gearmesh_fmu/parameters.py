@@ -370,6 +370,10 @@ PARAMETERS_LIST: list[Parameter] = [
        "Accuracy control: RK4 steps per period of the highest linearised mode", 12.0, 10000.0,
        group="solver"),
     _r("h_max", 1e-4, "s", "Upper limit on the integrator step", 1e-9, 1.0, group="solver"),
+    _c("slice_events", "land", ("land", "correct", "step"),
+       "Slice entries/exits: land (steps end on them: exact) or correct (steps go over them and the "
+       "entering or leaving slice's force impulse over the misplaced part of the step is added)",
+       group="solver"),
 ]
 
 PARAMETERS: dict[str, Parameter] = {p.name: p for p in PARAMETERS_LIST}
