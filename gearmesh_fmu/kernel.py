@@ -1429,6 +1429,47 @@ def runaway(y, ip, rp, dofv, cw, mi, work, nominal):
 
 
 @njit(cache=True)
+def _dense_rows(t0, h, y0c, k0c, y1, k1e, yt, kt, t_out_next, dt_out, n_rows, out, cout, want_contacts, ip, rp, cs, ci,
+                fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, mi2, mf2, st, st2, ext, cw,
+                aux, Aw, idx, gcur, gw, gs):
+    """slice_events != 'land': the output rows due inside the step (t0, t0 + h) from the step's cubic
+    Hermite interpolant (y0c, k0c at t0; y1, k1e at t0 + h, the slopes in the step's mode), each
+    evaluated in the step's mode with the slices in mesh at the row's angle (a copy of the mode,
+    its switch energy in the row's W_switch); a row at the step's end is written by advance after
+    the step (after a controller sample there).  Called only when a row is due (more than 30
+    arguments); returns the next row time and the row count."""
+    tiny = 1e-13 * max(1.0, abs(t0 + h))
+    nmax = out.shape[0]
+    while t_out_next < t0 + h - tiny and n_rows < nmax:
+        th = (t_out_next - t0) / h
+        if th > 1.0:
+            th = 1.0
+        # cubic Hermite, written y0 + a1 (y1 - y0) + ... (the basis a0 = 1 - a1): a state held
+        # constant over the step (the sampled controller's) is interpolated exactly
+        b0 = th * (1.0 - th) * (1.0 - th) * h
+        a1 = th * th * (3.0 - 2.0 * th)
+        b1 = th * th * (th - 1.0) * h
+        for i in range(y1.shape[0]):
+            yt[i] = y0c[i] + a1 * (y1[i] - y0c[i]) + b0 * k0c[i] + b1 * k1e[i]
+        mi2[:, :] = mi
+        mf2[:, :] = mf
+        st2[:] = st
+        tr = t0 + th * h
+        evaluate(tr, yt, kt, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi2, mf2, ext, cw, aux, Aw, idx, gcur, gw, gs)
+        if kinematic_mode_changes(yt[0], ip, rp, cs, ci, mi2):
+            e_before = mesh_energy(cw)
+            switch_kinematic_mode(tr, yt, yt[0], ip, rp, cs, ci, tec, fpin, fgear, gtab, ginfo, gsig, mi2, mf2, gcur, gw, st2)
+            evaluate(tr, yt, kt, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi2, mf2, ext, cw, aux, Aw, idx, gcur, gw, gs)
+            st2[ST_WSWITCH] += e_before - mesh_energy(cw)
+        write_output(out[n_rows], tr, yt, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, cw, aux, Aw, idx, gcur, gw, gs, st2)
+        if want_contacts:
+            write_contacts(cout[n_rows], cw, mi2)
+        n_rows += 1
+        t_out_next += dt_out
+    return t_out_next, n_rows
+
+
+@njit(cache=True)
 def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, st, ext, out, cout, t_out_next, dt_out,
             want_contacts):
     """Integrate from t to t_stop (inputs ext held constant).
@@ -1448,6 +1489,10 @@ def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evp
     G0 = np.zeros((nc, 3)); G1 = np.zeros((nc, 3)); Gt = np.zeros((nc, 3))
     act0 = np.zeros(nc, dtype=np.int64); cwo = np.zeros((nc, 4)); dvc = np.zeros(2 * ip[IP_NDOF])
     mi2 = np.zeros_like(mi); mf2 = np.zeros_like(mf); st2 = np.zeros_like(st)
+    # steps over slice events also step over the output rows: rows from the step's interpolant
+    dense = ip[IP_SLICE_EV] != 0
+    y0c = np.zeros(nstate); k0c = np.zeros(nstate)
+    cw2, aux2, Aw2, idx2, gcur2, gw2, gs2 = work_arrays(ip, cs, gtab, ginfo)  # the rows' own work arrays
     n_rows = 0
     n_rows_max = out.shape[0]
     t_tol = rp[RP_T_TOL]
@@ -1488,7 +1533,8 @@ def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evp
             if dtl * hb > rp[RP_LOAD_HK]:
                 hb = rp[RP_LOAD_HK] / dtl
         h = min(hb, t_stop - t)
-        if dt_out > 0.0 and t_out_next - t < h:
+        if dt_out > 0.0 and t_out_next - t < h and (not dense or n_rows_max - n_rows <= h / dt_out + 2.0):
+            # land on the row (dense rows: also when the rows of a step might not fit the buffer)
             h = max(t_out_next - t, tiny)
         if t_samp - t < h:
             h = max(t_samp - t, tiny)
@@ -1538,6 +1584,9 @@ def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evp
             # the others) left a contact beyond its limit: switch it now, before stepping
             apply_state_events(t, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs, k1, st, Gt)
             _all_events(cw, G0)
+        if dense:
+            for i in range(nstate):
+                y0c[i] = y[i]; k0c[i] = k1[i]
         _rk4(t, y, h, rk, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
         for i in range(nstate):
             yn[i] = rk[RK_OUT, i]
@@ -1545,6 +1594,11 @@ def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evp
         _all_events(cw, G1)
         th, bc, bk = _earliest(G0, G1)
         if bc < 0:
+            if dense and dt_out > 0.0 and t_out_next < t + h - tiny:
+                t_out_next, n_rows = _dense_rows(t, h, y0c, k0c, yn, k1n, yt, k4, t_out_next, dt_out, n_rows, out, cout,
+                                                 want_contacts, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv,
+                                                 sij, skc, gtab, ginfo, gsig, mi, mf, mi2, mf2, st, st2, ext, cw2, aux2,
+                                                 Aw2, idx2, gcur2, gw2, gs2)
             for i in range(nstate):
                 y[i] = yn[i]; k1[i] = k1n[i]
             t += h
@@ -1591,6 +1645,12 @@ def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evp
                     if side == 1:
                         ghi *= 0.5
                     side = 1
+            if dense and dt_out > 0.0 and t_out_next < t + hi - tiny:
+                evaluate(t + hi, yn, k1n, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
+                t_out_next, n_rows = _dense_rows(t, hi, y0c, k0c, yn, k1n, yt, k4, t_out_next, dt_out, n_rows, out, cout,
+                                                 want_contacts, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv,
+                                                 sij, skc, gtab, ginfo, gsig, mi, mf, mi2, mf2, st, st2, ext, cw2, aux2,
+                                                 Aw2, idx2, gcur2, gw2, gs2)
             for i in range(nstate):
                 y[i] = yn[i]
             t += hi

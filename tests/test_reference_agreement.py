@@ -45,6 +45,11 @@ def _sim(case, **overrides):
     # drive torque spins the pinion up (that speed change is the scale of the w_pinion error), and
     # the separating-backlash runs (T_drive 50 N.m at 600 rad/s) stay free of a large load torque
     overrides.setdefault("load_tau0", 0.0)
+    # the equations against the oracle: steps landing on the slice events (the reference run's
+    # case steps over them with slice_events 'correct': tests/test_slice_events.py)
+    overrides.setdefault("slice_events", "land")
+    if "steps_per_period" not in overrides and case == "reference_run":
+        overrides["steps_per_period"] = 20.0
     p = resolve(case, overrides=dict(overrides, stick_slip=False))
     sim = Simulator(p)
     sim.initialize(p["T_drive"] if p["drive_mode"] == "torque" else 0.0, 0.0)
