@@ -238,6 +238,11 @@ class Simulator:
             dy, _, _ = self._evaluate()
             return dy[acc] - ratio * dy[m.iy_v(iref)]
 
+        def _mesh_loaded(u):
+            self.y[ids] = u
+            _, cw, _ = self._evaluate()
+            return bool(np.any(cw[:, K.CW_F] != 0.0))
+
         # solve with every contact in mesh on the flank the drive torque loads (the modes are set
         # again from the solved deflection afterwards); with backlash the contacts would otherwise
         # start in free flight at delta = 0 and carry no stiffness
@@ -255,22 +260,40 @@ class Simulator:
         # the sense that loads the flank (a step into the backlash would see no stiffness)
         h0 = m.gtab[0, K.GV_H0, dofs]
         scale = np.where(rot, 1e-6 / m.r("dte_r1"), 1e-6) * np.where(h0 < 0, -1.0, 1.0) * (1.0 if T >= 0 else -1.0)
+        u0 = u.copy()
+        u, step = self._newton(resid, _mesh_loaded, u0, scale, len(ids), T)
+        if T != 0.0 and not _mesh_loaded(u):
+            # the plain Newton ended with the mesh unloaded (measured: helical_hshl with input and
+            # output shafts: at the undeflected start the sine TE's rate times the mesh damping
+            # (27 N per slice) outweighs the probe's k x 1e-6 m (36 N), so the first Jacobian has a
+            # quarter of the mesh stiffness, the step overshoots into separation and the next
+            # Jacobian is singular): again with probes 30x larger while the mesh carries nothing
+            u, step = self._newton(resid, _mesh_loaded, u0, scale, len(ids), T, unloaded_probe=30.0)
+        if step is None:
+            from .log import warn_once
+            warn_once(f"the static start did not converge in {STATIC_ITERATIONS} Newton iterations: the run "
+                      f"starts from the last iterate")
+        self.y[ids] = u
+
+    @staticmethod
+    def _newton(resid, loaded, u, scale, n, T, unloaded_probe=1.0):
+        """Newton with a finite-difference Jacobian (probes ``scale``; ``unloaded_probe`` times
+        larger at an iterate where the mesh carries nothing, ``loaded``) from u; returns (u, last
+        step) or (u, None) if not converged in STATIC_ITERATIONS."""
         for _ in range(STATIC_ITERATIONS):
             r0 = resid(u)
-            J = np.empty((len(ids), len(ids)))
-            for i in range(len(ids)):
-                du = np.zeros(len(ids)); du[i] = scale[i]
-                J[:, i] = (resid(u + du) - r0) / scale[i]
+            sc = scale if unloaded_probe == 1.0 or loaded(u) else scale * unloaded_probe
+            J = np.empty((n, n))
+            for i in range(n):
+                du = np.zeros(n); du[i] = sc[i]
+                J[:, i] = (resid(u + du) - r0) / sc[i]
+            if not (np.all(np.isfinite(J)) and np.all(np.isfinite(r0))):
+                return u, None  # diverged (the caller retries from the start if the mesh is unloaded)
             step = np.linalg.lstsq(J, -r0, rcond=None)[0]
             u = u + step
             if np.max(np.abs(step) / np.abs(scale)) < 1e-8:
-                break
-        else:
-            from .log import warn_once
-            warn_once(f"the static start did not converge in {STATIC_ITERATIONS} Newton iterations (last "
-                      f"correction {np.max(np.abs(step) / np.abs(scale)):.3g} of the probe step): the run starts "
-                      f"from the last iterate")
-        self.y[ids] = u
+                return u, step
+        return u, None
 
     def _check_inputs(self, tau_drive, tau_load):
         for name, v in (("tau_drive", tau_drive), ("tau_load", tau_load)):
