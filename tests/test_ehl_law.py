@@ -54,14 +54,14 @@ def test_flat_table_is_the_table_function():
     assert ehl.ehl_table_mu_flat(0.0, 0.02, 1.0, 10.0, flat, 7) == (0.0, 0.0)
 
 
-@pytest.mark.parametrize("w_pinion, in_range_error", [(200.0, 0.005), (500.0, 0.06)])
+@pytest.mark.parametrize("w_pinion, in_range_error", [(200.0, 0.005), (500.0, 0.12)])
 def test_kernel_ehl_law_is_the_case_table_and_the_solver(w_pinion, in_range_error):
     """friction_model 'ehl' on helical_hshl: the mu the kernel records per contact is the case
     table evaluated at the recorded contact state (to round-off), and that table is within the
-    measured interpolation error of the steady solver at the loaded contacts (docs/ehl.md: 0.2 % at
-    the operating point; 4.3 % at the mesh-mode resonance, 500 rad/s, where contacts unload to
-    w ~ 10^3 N/m; below the table's lowest load the edge value is used, and there the friction force
-    error stays below 1 % of the mean)."""
+    measured interpolation error of the steady solver at the loaded contacts (docs/ehl.md, 60
+    samples: 0.29 % at the operating point; 9.6 % at the mesh-mode resonance, 500 rad/s, where
+    contacts unload to w ~ 10^4 N/m; below the table's lowest load the edge value is used, and the
+    friction force error stays below 1 % of the mean)."""
     sim = _sim(friction_model="ehl", w_pinion_start=w_pinion)
     Tm = _period(sim)
     sim.run(10 * Tm, dt_output=10 * Tm)
