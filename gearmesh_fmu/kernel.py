@@ -1072,7 +1072,7 @@ def slice_impulse_correction(t, y, act0, cwo, ip, rp, cs, ci, dofv, mi, cw, gcur
         a_now = mi[c, MI_ACTIVE]
         if a_now == act0[c]:
             continue
-        s_now, umod, pair, tau_h = contact_s(y[0], rp, ip, cs, ci, c)
+        s_now = contact_s(y[0], rp, ip, cs, ci, c)[0]
         # the nearer boundary (0 or g_alpha), wrapped distance
         best = BIG
         for sb in (0.0, ga):
@@ -1429,6 +1429,32 @@ def runaway(y, ip, rp, dofv, cw, mi, work, nominal):
 
 
 @njit(cache=True)
+def _row_in_true_mode(out, cout, n, t, y, kt, want_contacts, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij,
+                      skc, gtab, ginfo, gsig, mi, mf, mi2, mf2, st, st2, ext, cw, aux, Aw, idx, gcur, gw, gs):
+    """Output row n (and contact row n if want_contacts) at (t, y) with the slices in mesh at y's angle: W (cw, aux, ...) holds an
+    evaluation at (t, y) in the mode (mi, mf); if the kinematic mode differs there, the row is
+    evaluated in a switched copy (mi2, mf2; the switch energy in the row's W_switch, st2) and True
+    is returned (W then holds that copy's evaluation).  For slice_events != 'land', whose steps
+    keep the mode of their middle."""
+    if not kinematic_mode_changes(y[0], ip, rp, cs, ci, mi):
+        write_output(out[n], t, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, cw, aux, Aw, idx, gcur, gw, gs, st)
+        if want_contacts:
+            write_contacts(cout[n], cw, mi)
+        return False
+    mi2[:, :] = mi
+    mf2[:, :] = mf
+    st2[:] = st
+    e_before = mesh_energy(cw)
+    switch_kinematic_mode(t, y, y[0], ip, rp, cs, ci, tec, fpin, fgear, gtab, ginfo, gsig, mi2, mf2, gcur, gw, st2)
+    evaluate(t, y, kt, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi2, mf2, ext, cw, aux, Aw, idx, gcur, gw, gs)
+    st2[ST_WSWITCH] += e_before - mesh_energy(cw)
+    write_output(out[n], t, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, cw, aux, Aw, idx, gcur, gw, gs, st2)
+    if want_contacts:
+        write_contacts(cout[n], cw, mi2)
+    return True
+
+
+@njit(cache=True)
 def _dense_rows(t0, h, y0c, k0c, y1, k1e, yt, kt, t_out_next, dt_out, n_rows, out, cout, want_contacts, ip, rp, cs, ci,
                 fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, mi2, mf2, st, st2, ext, cw,
                 aux, Aw, idx, gcur, gw, gs):
@@ -1451,19 +1477,11 @@ def _dense_rows(t0, h, y0c, k0c, y1, k1e, yt, kt, t_out_next, dt_out, n_rows, ou
         b1 = th * th * (th - 1.0) * h
         for i in range(y1.shape[0]):
             yt[i] = y0c[i] + a1 * (y1[i] - y0c[i]) + b0 * k0c[i] + b1 * k1e[i]
-        mi2[:, :] = mi
-        mf2[:, :] = mf
-        st2[:] = st
         tr = t0 + th * h
-        evaluate(tr, yt, kt, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi2, mf2, ext, cw, aux, Aw, idx, gcur, gw, gs)
-        if kinematic_mode_changes(yt[0], ip, rp, cs, ci, mi2):
-            e_before = mesh_energy(cw)
-            switch_kinematic_mode(tr, yt, yt[0], ip, rp, cs, ci, tec, fpin, fgear, gtab, ginfo, gsig, mi2, mf2, gcur, gw, st2)
-            evaluate(tr, yt, kt, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi2, mf2, ext, cw, aux, Aw, idx, gcur, gw, gs)
-            st2[ST_WSWITCH] += e_before - mesh_energy(cw)
-        write_output(out[n_rows], tr, yt, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, cw, aux, Aw, idx, gcur, gw, gs, st2)
-        if want_contacts:
-            write_contacts(cout[n_rows], cw, mi2)
+        evaluate(tr, yt, kt, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
+        _row_in_true_mode(out, cout, n_rows, tr, yt, kt, want_contacts, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear,
+                          evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, mi2, mf2, st, st2, ext, cw, aux, Aw, idx,
+                          gcur, gw, gs)
         n_rows += 1
         t_out_next += dt_out
     return t_out_next, n_rows
@@ -1673,20 +1691,13 @@ def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evp
         if dt_out > 0.0 and t >= t_out_next - tiny:
             # W holds the evaluation at (t, y) in the current mode
             if n_rows < n_rows_max:
-                if ip[IP_SLICE_EV] != 0 and kinematic_mode_changes(y[0], ip, rp, cs, ci, mi):
+                if dense:
                     # steps over slice events: the step's mode was set at its middle, the row shows
-                    # the slices in mesh at t (a copy of the mode; the switch energy in its W_switch)
-                    mi2[:, :] = mi
-                    mf2[:, :] = mf
-                    st2[:] = st
-                    e_before = mesh_energy(cw)
-                    switch_kinematic_mode(t, y, y[0], ip, rp, cs, ci, tec, fpin, fgear, gtab, ginfo, gsig, mi2, mf2, gcur, gw, st2)
-                    evaluate(t, y, k4, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi2, mf2, ext, cw, aux, Aw, idx, gcur, gw, gs)
-                    st2[ST_WSWITCH] += e_before - mesh_energy(cw)
-                    write_output(out[n_rows], t, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, cw, aux, Aw, idx, gcur, gw, gs, st2)
-                    if want_contacts:
-                        write_contacts(cout[n_rows], cw, mi2)
-                    have = False  # W no longer holds the step's mode
+                    # the slices in mesh at t
+                    if _row_in_true_mode(out, cout, n_rows, t, y, k4, want_contacts, ip, rp, cs, ci, fp, ktab,
+                                         tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, mi2, mf2,
+                                         st, st2, ext, cw, aux, Aw, idx, gcur, gw, gs):
+                        have = False  # W no longer holds the step's mode
                 else:
                     write_output(out[n_rows], t, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, cw, aux, Aw, idx, gcur, gw, gs, st)
                     if want_contacts:

@@ -217,9 +217,10 @@ SEED_SPEEDS = (1000.0, 5000.0)  # the hypoid study's "e.g. 1000 to 5000 rpm"
 SEED_TORQUES = (50.0, 2000.0)  # and "e.g. 50 to 2000 N.m"
 PITCH_RATIO = 0.1  # "near zero at the pitch point": the profile's minimum below 10 % of its maximum ...
 PITCH_DS_MM = 1.0  # ... and within 1 mm of the pitch point
-FALL_SIGNIFICANT = -0.10  # "significant decrease": a fall of at least 10 % at every torque
-RISE_SLIGHT = 0.30  # "very slight increase": a rise of 0-30 % at every speed
-CYCLE_P2P_PCT = 20.0  # "very little variation within a mesh cycle" (as the hypoid study's criterion)
+# the hypoid study's statements, judged by the criteria of gearmesh study hypoid (one declaration):
+# a fall of at least 10 % at every torque, a rise of 0-30 % at every speed, a phase-folded
+# peak-to-peak below 20 % of the mean
+from .hypoid import FALL_MIN as FALL_SIGNIFICANT, P2P_MAX_PCT as CYCLE_P2P_PCT, RISE_MAX as RISE_SLIGHT  # noqa: E402
 
 
 def _ends(grid, seed_ends):

@@ -423,18 +423,11 @@ def run(args) -> dict:
             "events_per_cycle_vs_load": t_load_ev,
             "mean_duration_vs_speed": t_speed_dur,
         },
-        "events_per_cycle": {m: {f"{r['rpm']:g}": r["events_per_cycle"] for r in rows}
-                             for m, rows in ((base_model, speed_rows), ("pair_crossing", pc_rows),
-                                             ("elastic", el_rows))},
-        "events_per_pair_passage": {m: {f"{r['rpm']:g}": r["events_per_pair_passage"] for r in rows}
-                                    for m, rows in ((base_model, speed_rows), ("pair_crossing", pc_rows),
-                                                    ("elastic", el_rows))},
-        "events_per_slice_passage": {m: {f"{r['rpm']:g}": r["events_per_slice_passage"] for r in rows}
-                                     for m, rows in ((base_model, speed_rows), ("pair_crossing", pc_rows),
-                                                     ("elastic", el_rows))},
-        "stick_time_fraction": {m: {f"{r['rpm']:g}": r["stick_time_fraction"] for r in rows}
-                                for m, rows in ((base_model, speed_rows), ("pair_crossing", pc_rows),
-                                                ("elastic", el_rows))},
+        # {stick_model: {rpm: value}} of each statistic
+        **{stat: {m: {f"{r['rpm']:g}": r[stat] for r in rows}
+                  for m, rows in ((base_model, speed_rows), ("pair_crossing", pc_rows), ("elastic", el_rows))}
+           for stat in ("events_per_cycle", "events_per_pair_passage", "events_per_slice_passage",
+                        "stick_time_fraction")},
         "sweep_speed_pair_crossing": {"torque": s["torque"], "csv": "sweep_speed_pair_crossing.csv"},
         "sweep_speed_elastic": {"torque": s["torque"], "csv": "sweep_speed_elastic.csv"},
         "constraint_barrier_rpm": barrier,
