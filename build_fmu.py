@@ -24,11 +24,15 @@ Simulink".
 Then ``modelDescription.xml`` is post-processed: ``<UnitDefinitions>`` and ``unit=`` on every
 Real, ``min``/``max`` from the parameter registry, ``<DefaultExperiment>``, and a complete
 ``<ModelStructure>`` (``<Outputs>`` with the true input dependencies and ``<InitialUnknowns>``,
-which pythonfmu omits).  Finally every FMU is checked with ``fmpy.validation.validate_fmu``,
-and the FMUs that run the numba kernel are run once in a fresh process (two 1 ms steps), and the
-repository's package once for 2 ms, so that the kernel is compiled into numba's on-disk cache (for
-the FMUs' content-addressed package folder and for this tree) at build time and not in the user's
-first process (``--no-warm`` skips this).
+which pythonfmu omits).  Finally every FMU is checked with ``fmpy.validation.validate_fmu``.
+
+The kernel FMUs (GearMesh, GearMeshCompliant) carry the kernel compiled ahead of time
+(``gearmesh_fmu/_kernel_aot*``, built here by ``gearmesh_fmu.aot`` when the sources changed; about
+80 s), so that they start without numba (docs/performance.md, "First run"); each is then run once
+in a fresh process (two 1 ms steps) as a check.  Without it (``--no-aot``, or no C compiler) that
+run, and one of the repository's package for 2 ms, compile the kernel into numba's on-disk cache
+(for the FMUs' content-addressed package folder and for this tree) at build time instead of in the
+user's first process (``--no-warm`` skips the runs).
 """
 from __future__ import annotations
 
@@ -324,7 +328,7 @@ def _finish_fmu(fmu: Path, meta: dict, model: str, module: str, native_layer: bo
     fmu.write_bytes(buf.getvalue())
 
 
-def _stage(model: str, staging: Path) -> tuple[Path, list[Path], str]:
+def _stage(model: str, staging: Path, with_aot: bool = False) -> tuple[Path, list[Path], str]:
     script, suffix = FMUS[model]
     bundle_hash = source_hash()
     helper_name = f"_gmfmu_common_{suffix}"
@@ -335,7 +339,10 @@ def _stage(model: str, staging: Path) -> tuple[Path, list[Path], str]:
     helper = staging / f"{helper_name}.py"
     helper.write_text(text.replace(marker, f"BUNDLE_HASH: str | None = {bundle_hash!r}"))
     pkg = staging / "gearmesh_fmu"
-    shutil.copytree(PKG, pkg, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    # the ahead-of-time kernel (gearmesh_fmu.aot) goes into the FMUs that run the kernel, when it
+    # was built from these sources
+    skip = ("__pycache__", "*.pyc") + (() if with_aot else ("_kernel_aot*",))
+    shutil.copytree(PKG, pkg, ignore=shutil.ignore_patterns(*skip))
     shutil.copy2(SRC / script, staging / script)
     extra = []
     for src, name in EXTRA_MODULES.get(model, {}).items():
@@ -350,7 +357,9 @@ def _stage(model: str, staging: Path) -> tuple[Path, list[Path], str]:
 
 
 def build_one(model: str, dest: Path, validate: bool = True, verbose: bool = True,
-              native_layer: bool = True) -> Path:
+              native_layer: bool = True, aot: bool = True) -> Path:
+    """Build dist/<model>.fmu; with ``aot`` a kernel FMU carries the ahead-of-time compiled kernel
+    when the tree has one built from its sources (build_all builds it first)."""
     from pythonfmu.builder import FmuBuilder
 
     script, _ = FMUS[model]
@@ -360,7 +369,8 @@ def build_one(model: str, dest: Path, validate: bool = True, verbose: bool = Tru
     out = dest / f"{model}.fmu"
     with tempfile.TemporaryDirectory(prefix=f"gmfmu_{model}_") as td:
         staging = Path(td)
-        script_path, project_files, helper_name = _stage(model, staging)
+        with_aot = aot and model in KERNEL_FMUS and aot_current()
+        script_path, project_files, helper_name = _stage(model, staging, with_aot)
         module = script_path.stem
         names = (module, helper_name, *EXTRA_MODULES.get(model, {}).values())
         for name in names:
@@ -450,15 +460,40 @@ def warm_up_library(verbose: bool = True, env: dict | None = None) -> float:
     return dt
 
 
+def aot_current() -> bool:
+    """Does the tree hold the ahead-of-time kernel of its current sources?"""
+    from gearmesh_fmu import aot as A
+    return A.is_current(PKG)
+
+
+def build_aot(verbose: bool = True) -> bool:
+    """Compile the kernel ahead of time into gearmesh_fmu/_kernel_aot* unless it is current
+    (gearmesh_fmu.aot; a fresh process; its workloads also fill numba's cache for this tree).
+    False when it cannot be built here -- the FMUs then compile just in time, as without it."""
+    from gearmesh_fmu import aot as A
+    if A.is_current(PKG):
+        return True
+    t0 = time.perf_counter()
+    ok = A.build_in_subprocess(PKG, verbose=False)
+    if verbose and ok:
+        print(f"compiled the kernel ahead of time into {PKG.name}/_kernel_aot* ({time.perf_counter() - t0:.1f} s)")
+    return ok
+
+
 def build_all(dest: str | Path = ROOT / "dist", models=None, validate: bool = True,
-              verbose: bool = True, native_layer: bool = True, warm: bool = True) -> dict[str, Path]:
+              verbose: bool = True, native_layer: bool = True, warm: bool = True,
+              aot: bool = True) -> dict[str, Path]:
     dest = Path(dest)
-    built = {m: build_one(m, dest, validate, verbose, native_layer) for m in (models or list(FMUS))}
+    models = models or list(FMUS)
+    have_aot = aot and any(m in KERNEL_FMUS for m in models) and build_aot(verbose)
+    built = {m: build_one(m, dest, validate, verbose, native_layer, aot) for m in models}
     if warm:
+        # with the ahead-of-time kernel this run only checks that the FMU runs; without it, it
+        # compiles the kernel into numba's cache (the ahead-of-time build did that for the tree)
         for m in KERNEL_FMUS:
             if m in built:
                 warm_up(built[m], verbose)
-        if any(m in built for m in KERNEL_FMUS):
+        if any(m in built for m in KERNEL_FMUS) and not have_aot:
             warm_up_library(verbose)
     return built
 
@@ -478,6 +513,9 @@ def main(argv=None) -> int:
     ap.add_argument("--no-warm", action="store_true",
                     help="do not run GearMesh/GearMeshCompliant once after building (that run compiles "
                          "the kernel into numba's cache, so that a user's first run does not)")
+    ap.add_argument("--no-aot", action="store_true",
+                    help="do not compile the kernel ahead of time into the kernel FMUs (they then compile "
+                         "it just in time, once per machine)")
     ap.add_argument("--pythonfmu-wrapper", action="store_true",
                     help="keep pythonfmu's own C++ wrapper as the Linux binary instead of the project's "
                          "native layer (for comparisons only: it does not run in plain C hosts)")
@@ -487,7 +525,8 @@ def main(argv=None) -> int:
         ap.error(f"unknown model(s) {', '.join(bad)}: choose from {', '.join(FMUS)}")
     try:
         built = build_all(args.dest, args.models or None, not args.no_validate, not args.quiet,
-                          native_layer=not args.pythonfmu_wrapper, warm=not args.no_warm)
+                          native_layer=not args.pythonfmu_wrapper, warm=not args.no_warm,
+                          aot=not args.no_aot)
         if not args.no_ssp and set(built) == set(FMUS):
             from drivetrain_examples.acceleration_ssp import build_ssp
             from drivetrain_examples.two_stage_gearbox import build_ssp as build_two_stage

@@ -1,12 +1,12 @@
 """Time from a new process to the end of its first doStep, for a freshly built GearMesh.fmu.
 
-Three cases, each in a fresh package cache and numba cache (temporary folders, through
+Two builds, each in a fresh package cache and numba cache (temporary folders, through
 GEARMESH_FMU_PKG_CACHE and NUMBA_CACHE_DIR, so the figures do not depend on this machine's caches):
 
-* cold: built with ``--no-warm``; the first process compiles the kernel;
-* again: a second process after that one (the cache it left);
-* warmed: built as ``python build_fmu.py`` does by default (one warm-up run at build time), then
-  the user's first process.
+* default: ``python build_fmu.py`` (the kernel compiled ahead of time into the FMU, gearmesh_fmu.aot);
+  the user's first process, and a second one after it;
+* jit: built with ``--no-aot --no-warm``; the first process compiles the kernel just in time, the
+  second loads it from numba's cache (what every FMU did before the ahead-of-time kernel).
 
 Targets (docs/performance.md, "First run"): <= 3 s for the first process after a build, <= 1 s
 when run again.
@@ -40,7 +40,7 @@ fmu.setupExperiment(startTime=0.0)
 fmu.enterInitializationMode()
 fmu.exitInitializationMode()
 fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=1e-3)
-print(time.time() - t_parent, flush=True)
+print(time.time() - t_parent, "numba" in sys.modules, flush=True)
 fmu.terminate()
 fmu.freeInstance()
 """
@@ -52,7 +52,8 @@ def first_step(fmu: Path, env: dict) -> float:
                        text=True, cwd=tempfile.gettempdir())
     if r.returncode != 0:
         raise SystemExit(r.stderr[-2000:])
-    return float(r.stdout.strip().splitlines()[-1])
+    t = r.stdout.strip().splitlines()[-1].split()[0]
+    return float(t)
 
 
 def one_round() -> dict[str, float]:
@@ -60,14 +61,14 @@ def one_round() -> dict[str, float]:
     out = {}
     with tempfile.TemporaryDirectory() as td:
         td = Path(td)
-        for case, warm in (("cold", False), ("warmed", True)):
+        for case, flags in (("jit", dict(warm=False, aot=False)), ("default", {})):
             env = dict(os.environ, GEARMESH_FMU_PKG_CACHE=str(td / case / "pkg"),
                        NUMBA_CACHE_DIR=str(td / case / "numba"))
             old = {k: os.environ.get(k) for k in ("GEARMESH_FMU_PKG_CACHE", "NUMBA_CACHE_DIR")}
             os.environ.update({k: env[k] for k in old})
             try:
                 t0 = time.perf_counter()
-                fmu = build_fmu.build_all(td / case / "dist", models=["GearMesh"], verbose=False, warm=warm)["GearMesh"]
+                fmu = build_fmu.build_all(td / case / "dist", models=["GearMesh"], verbose=False, **flags)["GearMesh"]
                 out[f"build ({case})"] = time.perf_counter() - t0
             finally:
                 for k, v in old.items():
@@ -76,8 +77,7 @@ def one_round() -> dict[str, float]:
                     else:
                         os.environ[k] = v
             out[f"first process ({case})"] = first_step(fmu, env)
-            if case == "cold":
-                out["second process"] = first_step(fmu, env)
+            out[f"second process ({case})"] = first_step(fmu, env)
     return out
 
 
@@ -86,7 +86,7 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=1)
     args = ap.parse_args(argv)
     rounds = [one_round() for _ in range(args.repeat)]
-    targets = {"first process (warmed)": 3.0, "second process": 1.0}
+    targets = {"first process (default)": 3.0, "second process (default)": 1.0}
     for k in rounds[0]:
         vals = [r[k] for r in rounds]
         tgt = f"   target <= {targets[k]:.0f} s: {'met' if min(vals) <= targets[k] else 'NOT met'}" if k in targets else ""

@@ -32,13 +32,17 @@ from gearmesh_fmu.parameters import resolve  # noqa: E402
 from gearmesh_fmu.simulation import Simulator  # noqa: E402
 
 
-def library_run(t_end, overrides=None, contacts=False):
+def library_run(t_end, overrides=None, contacts=False, whole=False):
+    """(result, wall time of Simulator.run(), step); with ``whole`` also the wall time of building
+    and initialising the model plus the run (what a co-simulation's whole run is compared with)."""
+    t_w = time.perf_counter()
     p = resolve("reference_run", overrides=dict(t_end=t_end, **(overrides or {})))
     sim = Simulator(p)
     sim.initialize()
     t0 = time.perf_counter()
     res = sim.run(contacts=contacts)
-    return res, time.perf_counter() - t0, sim.h
+    t1 = time.perf_counter()
+    return (res, t1 - t0, sim.h, t1 - t_w) if whole else (res, t1 - t0, sim.h)
 
 
 def rms(x):
@@ -61,8 +65,8 @@ def main(argv=None):
     # warm-up (numba compile / cache load) outside the timing
     library_run(0.002)
 
-    res, wall, h = library_run(a.t_end)
-    fig["library"] = {"t_end": a.t_end, "wall_s": wall, "rtf": wall / a.t_end, "step_s": h,
+    res, wall, h, wall_whole = library_run(a.t_end, whole=True)
+    fig["library"] = {"t_end": a.t_end, "wall_s": wall, "whole_s": wall_whole, "rtf": wall / a.t_end, "step_s": h,
                       "steps": res.stats["steps"], "kinematic_events": res.stats["kinematic_events"],
                       "located_events": res.stats["state_events"], "stick_events": res.stats["stick_events"],
                       "final_w_pinion": float(res["w_pinion"][-1]),
@@ -72,6 +76,8 @@ def main(argv=None):
                           - (res["W_friction"][-1] + res["W_damping"][-1] + res["W_switch"][-1]
                              + res["W_excitation"][-1])) / max(res["W_in"][-1], 1e-30))}
     print(f"library: {a.t_end:g} s simulated in {wall:.2f} s wall -> real-time factor {wall / a.t_end:.2f} "
+          f"(target <= 0.3: {'met' if wall / a.t_end <= 0.3 else 'NOT met'}; whole run with building and "
+          f"initialising the model {wall_whole:.2f} s) "
           f"(step {h:.3g} s, {int(res.stats['steps'])} steps, {int(res.stats['kinematic_events'])} "
           f"mesh-set changes, {int(res.stats['state_events'])} located events)")
 
@@ -127,13 +133,16 @@ def main(argv=None):
             t0 = time.perf_counter()
             cres = run_acceleration(None, stop_time=a.t_end, progress=False, record=rec)
             w_c = time.perf_counter() - t0
+            # whole run (loading the FMUs / building the model, initialisation, stepping) against the
+            # library's whole run; the stepping loop against Simulator.run()
             res_c[label] = {"wall_s": w_c, "rtf": w_c / a.t_end, "stepping_s": cres.step_wall_time,
-                            "overhead_ratio": w_c / wall, "stepping_overhead_ratio": cres.step_wall_time / wall,
+                            "overhead_ratio": w_c / wall_whole, "stepping_overhead_ratio": cres.step_wall_time / wall,
                             "final_w_pinion": float(cres["GearMesh.w_pinion"][-1]),
                             "recorded": len(rec) if rec else len(RECORD)}
-            print(f"co-simulation ({label}): real-time factor {w_c / a.t_end:.2f}; FMU overhead ratio "
-                  f"(co-simulation / library) {w_c / wall:.3f}, stepping loop alone "
-                  f"{cres.step_wall_time / wall:.3f}")
+            ok = "met" if cres.step_wall_time / wall <= 1.05 else "NOT met"
+            print(f"co-simulation ({label}): real-time factor {w_c / a.t_end:.2f}; co-simulation / library: "
+                  f"whole run {w_c / wall_whole:.3f} ({w_c:.2f} s / {wall_whole:.2f} s), stepping loop "
+                  f"{cres.step_wall_time / wall:.3f} (target <= 1.05: {ok})")
         fig["cosim"] = {"t_end": a.t_end, "step": 1e-3, **res_c}
     if a.json:
         Path(a.json).parent.mkdir(parents=True, exist_ok=True)

@@ -29,6 +29,8 @@ TOPOLOGIES = [
     ("helical 12 DOF (tilting bodies)", "helical_stickslip", dict(te_model="sine", te_amplitude=5e-6, body_dofs=6)),
     ("helical 8 DOF + motor rotor and load inertia on shafts", "helical_stickslip",
      dict(te_model="sine", te_amplitude=5e-6, J_input=0.05, k_input_shaft=2e5, J_output=0.5, k_output_shaft=1e6)),
+    ("helical 8 DOF, friction from the numerical EHL table (friction_model ehl)", "helical_stickslip",
+     dict(te_model="sine", te_amplitude=5e-6, friction_model="ehl")),
     ("herringbone 8 DOF (marine pair)", "herringbone_marine", {}),
     ("herringbone 24 DOF (marine pair, intermediate shafts)", "herringbone_marine_24dof", {}),
 ]

@@ -102,6 +102,24 @@ def package_cache_root() -> str:
         os.path.expanduser("~"), ".cache", "gearmesh_fmu", "fmu-packages")
 
 
+def _add_aot_kernel(src: str, dst: str) -> None:
+    """Copy the bundle's ahead-of-time kernel (gearmesh_fmu/_kernel_aot*) into a package folder of
+    the same sources that lacks it (made by an FMU built without it); its table last, so that a
+    half-copied module is never used (the package checks the table's source hash)."""
+    import shutil
+    meta = "_kernel_aot.json"
+    if not os.path.isfile(os.path.join(src, meta)) or os.path.isfile(os.path.join(dst, meta)):
+        return
+    for name in os.listdir(src):
+        if name.startswith("_kernel_aot.") and name.endswith((".so", ".pyd")):
+            tmp = os.path.join(dst, f".{name}.{os.getpid()}")
+            shutil.copy2(os.path.join(src, name), tmp)
+            os.replace(tmp, os.path.join(dst, name))
+    tmp = os.path.join(dst, f".{meta}.{os.getpid()}")
+    shutil.copy2(os.path.join(src, meta), tmp)
+    os.replace(tmp, os.path.join(dst, meta))
+
+
 def materialize_bundle() -> str | None:
     """Make the bundled gearmesh_fmu importable from a content-addressed, stable folder.
 
@@ -136,6 +154,7 @@ def materialize_bundle() -> str | None:
                 shutil.rmtree(tmp, ignore_errors=True)
         if package_hash(dst) != BUNDLE_HASH:
             return None
+        _add_aot_kernel(src, dst)
         if parent not in sys.path:
             sys.path.insert(0, parent)
         return parent

@@ -1,15 +1,30 @@
-"""numba's ``njit`` when available, otherwise an identity decorator (the plain-Python path).
+"""``njit`` for the package's compiled functions: ahead-of-time code when it is there, else numba's
+just-in-time compiler, else plain Python.
 
-``GEARMESH_NO_JIT=1`` forces the plain-Python path (used by the reference tests and for debugging).
-The numba cache goes to a per-user folder (``NUMBA_CACHE_DIR`` if set, else
+Every ``@njit`` function becomes a :class:`Compiled` wrapper.  Called from Python it runs
+
+1. the ahead-of-time compiled version from ``gearmesh_fmu/_kernel_aot*.so`` (built by
+   ``gearmesh_fmu.aot``; ``python build_fmu.py`` builds it and ships it inside the FMUs) when that
+   module was compiled from exactly these sources and the arguments have the compiled types --
+   then numba is never imported, which is most of a warm start's time (docs/performance.md,
+   "First run");
+2. otherwise numba's dispatcher, created (and numba imported) on first need.
+
+Inside numba-compiled code a wrapper is typed as its dispatcher (and ``inline="always"`` is
+honoured: the wrapper carries ``py_func`` and ``targetoptions``), so the functions call each other
+as ordinary numba functions.  ``GEARMESH_NO_JIT=1`` forces the plain-Python path (used by the
+reference tests and for debugging); ``GEARMESH_NO_AOT=1`` ignores the ahead-of-time module.  The
+numba cache goes to a per-user folder (``NUMBA_CACHE_DIR`` if set, else
 ``~/.cache/gearmesh_fmu/numba``) so that FMUs extracted to fresh temporary folders still hit a warm
 cache.
 """
 from __future__ import annotations
 
+import importlib.util
 import os
 
 _DISABLED = os.environ.get("GEARMESH_NO_JIT", "") not in ("", "0")
+_NO_AOT = os.environ.get("GEARMESH_NO_AOT", "") not in ("", "0")
 
 if not _DISABLED and "NUMBA_CACHE_DIR" not in os.environ:
     _cache = os.path.join(os.path.expanduser("~"), ".cache", "gearmesh_fmu", "numba")
@@ -19,23 +34,176 @@ if not _DISABLED and "NUMBA_CACHE_DIR" not in os.environ:
     except OSError:
         pass
 
-try:
-    if _DISABLED:
-        raise ImportError
-    from numba import njit as _njit
+HAVE_NUMBA = not _DISABLED and importlib.util.find_spec("numba") is not None
 
-    HAVE_NUMBA = True
-except ImportError:  # pragma: no cover - exercised with GEARMESH_NO_JIT=1
-    HAVE_NUMBA = False
-    _njit = None
+PACKAGE_DIR = os.path.dirname(os.path.abspath(__file__))
+#: every wrapper made by njit, in definition order (the ahead-of-time build walks them)
+REGISTRY: list["Compiled"] = []
+_numba_ready = False
+_aot: dict | None = None  # key -> [(function, argument descriptors)], once loaded
+
+
+def package_hash(pkg_dir: str = PACKAGE_DIR) -> str:
+    """Hash of the .py/.toml sources of a package folder (the FMU bundle check uses the same)."""
+    import hashlib
+    h = hashlib.sha256()
+    for root, dirs, files in os.walk(pkg_dir):
+        dirs[:] = sorted(d for d in dirs if d != "__pycache__")
+        for name in sorted(files):
+            if name.endswith((".py", ".toml")):
+                p = os.path.join(root, name)
+                h.update(os.path.relpath(p, pkg_dir).replace(os.sep, "/").encode())
+                with open(p, "rb") as fh:
+                    h.update(fh.read())
+    return h.hexdigest()[:16]
+
+
+def _import_numba():
+    """Import numba and teach it to type a wrapper as its dispatcher (once)."""
+    global _numba_ready
+    import numba
+    if not _numba_ready:
+        from numba.core import types
+        from numba.extending import typeof_impl
+
+        @typeof_impl.register(Compiled)
+        def _typeof_compiled(val, c):
+            return types.Dispatcher(val.dispatcher())
+
+        _numba_ready = True
+    return numba
+
+
+def _load_aot() -> dict:
+    """The ahead-of-time functions by key ('kernel.advance'), or {} when there is no module built
+    from these sources (then everything goes through numba)."""
+    global _aot
+    if _aot is not None:
+        return _aot
+    _aot = {}
+    if _NO_AOT or _DISABLED:
+        return _aot
+    try:
+        import json
+        meta_path = os.path.join(PACKAGE_DIR, "_kernel_aot.json")
+        if not os.path.isfile(meta_path):
+            return _aot
+        with open(meta_path) as fh:
+            meta = json.load(fh)
+        if meta.get("source_hash") != package_hash():
+            return _aot
+        from . import _kernel_aot as mod  # noqa: PLC0415 - optional, built by gearmesh_fmu.aot
+        if mod.source_hash() != int(meta["source_hash"][:15], 16):
+            return _aot
+        table = {}
+        for key, variants in meta["exports"].items():
+            table[key] = [(getattr(mod, name), [tuple(d) if isinstance(d, list) else d for d in desc])
+                          for name, desc in variants]
+        _aot = table
+    except Exception:  # noqa: BLE001 - a missing or foreign module means: use numba
+        _aot = {}
+    return _aot
+
+
+def aot_active() -> bool:
+    """True when the ahead-of-time module of these sources is loaded."""
+    return bool(_load_aot())
+
+
+def _matches(args, desc) -> bool:
+    """Do the call's arguments have the compiled types?  (The compiled wrappers do not check
+    array arguments: a wrong one would crash the process.)"""
+    import numpy as np
+    if len(args) != len(desc):
+        return False
+    for a, d in zip(args, desc):
+        if d == "f":
+            if isinstance(a, (bool, np.bool_)) or not isinstance(a, (float, int, np.floating, np.integer)):
+                return False
+        elif d == "i":
+            if not isinstance(a, (int, np.integer)) or isinstance(a, np.bool_):
+                return False
+        elif d == "b":
+            if not isinstance(a, (bool, np.bool_)):
+                return False
+        else:  # ("a", dtype char, ndim, layout)
+            if not isinstance(a, np.ndarray) or a.dtype.char != d[1] or a.ndim != d[2] \
+                    or not a.flags.writeable or (d[3] == "C" and not a.flags.c_contiguous):
+                return False
+    return True
+
+
+class Compiled:
+    """A compiled function: ahead-of-time code, else numba's dispatcher (see the module doc)."""
+
+    def __init__(self, py_func, targetoptions):
+        self.py_func = py_func
+        self.targetoptions = targetoptions
+        self.__name__ = py_func.__name__
+        self.__qualname__ = py_func.__qualname__
+        self.__module__ = py_func.__module__
+        self.__doc__ = py_func.__doc__
+        self.__wrapped__ = py_func
+        self._disp = None
+        self.python_calls = 0  # calls from Python that reached numba (the ahead-of-time build uses them)
+        self._call = self._first_call
+
+    @property
+    def key(self) -> str:
+        return f"{self.__module__.rsplit('.', 1)[-1]}.{self.__name__}"
+
+    def __repr__(self):
+        return f"<compiled function {self.__module__}.{self.__name__}>"
+
+    def __call__(self, *args):
+        return self._call(*args)
+
+    def dispatcher(self):
+        """numba's dispatcher of this function (created, and numba imported, on first use)."""
+        if self._disp is None:
+            numba = _import_numba()
+            self._disp = numba.njit(**self.targetoptions)(self.py_func)
+        return self._disp
+
+    def _jit_call(self, *args):
+        self.python_calls += 1
+        return self.dispatcher()(*args)
+
+    def _first_call(self, *args):
+        variants = _load_aot().get(self.key)
+        if not variants:
+            self._call = self._jit_call
+        elif len(variants) == 1:
+            fn, desc = variants[0]
+
+            def call(*a):
+                if _matches(a, desc):
+                    return fn(*a)
+                return self._jit_call(*a)
+            self._call = call
+        else:
+            def call(*a):
+                for fn, desc in variants:
+                    if _matches(a, desc):
+                        return fn(*a)
+                return self._jit_call(*a)
+            self._call = call
+        return self._call(*args)
 
 
 def njit(*args, **kwargs):
-    if HAVE_NUMBA:
-        # numpy error model: no ZeroDivisionError branches in the compiled loops (the kernel
-        # guards its divisions itself and checks the state for non-finite values)
-        kwargs.setdefault("error_model", "numpy")
-        return _njit(*args, **kwargs)
-    if args and callable(args[0]) and len(args) == 1 and not kwargs:
-        return args[0]
-    return lambda f: f
+    if _DISABLED or not HAVE_NUMBA:
+        if args and callable(args[0]) and len(args) == 1 and not kwargs:
+            return args[0]
+        return lambda f: f
+    # numpy error model: no ZeroDivisionError branches in the compiled loops (the kernel guards its
+    # divisions itself and checks the state for non-finite values)
+    kwargs.setdefault("error_model", "numpy")
+
+    def wrap(f):
+        c = Compiled(f, kwargs)
+        REGISTRY.append(c)
+        return c
+    if args and callable(args[0]) and len(args) == 1:
+        return wrap(args[0])
+    return wrap

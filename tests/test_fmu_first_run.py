@@ -1,6 +1,8 @@
-"""The build compiles the kernel into numba's cache for the FMUs' own package folder, so that a
-user's first process after `python build_fmu.py` loads the compiled kernel instead of compiling
-it (the time it takes is a benchmark: benchmarks/fmu_first_step.py)."""
+"""Without the ahead-of-time kernel (no C compiler, `--no-aot`; here: GEARMESH_NO_AOT=1) the build's
+warm-up compiles the kernel into numba's cache for the FMUs' own package folder, so that a user's
+first process after `python build_fmu.py` loads the compiled kernel instead of compiling it (the
+time it takes is a benchmark: benchmarks/fmu_first_step.py; the ahead-of-time kernel:
+tests/test_aot.py)."""
 from __future__ import annotations
 
 import os
@@ -25,7 +27,8 @@ def test_warm_up_at_build_time_leaves_a_cache_the_first_user_process_loads(fmu_b
     import build_fmu
     _, paths, _ = fmu_build
     # a cache of our own, empty: the warm-up must fill it (not an earlier test's run)
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba"), GEARMESH_FMU_PKG_CACHE=str(tmp_path / "pkg"))
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba"), GEARMESH_FMU_PKG_CACHE=str(tmp_path / "pkg"),
+               GEARMESH_NO_AOT="1")
     assert not (tmp_path / "numba").exists()
     build_fmu.warm_up(paths["GearMesh"], verbose=False, env=env)
     assert list((tmp_path / "numba").rglob("kernel.advance-*.nbi")), "the warm-up compiled nothing"
@@ -39,7 +42,7 @@ def test_library_warm_up_leaves_a_cache_the_main_job_loads(tmp_path):
     """`gearmesh drivetrain` runs its FMUs on the package it imported itself (this tree), whose
     numba cache is another one than the FMUs' bundled copy: the build warms it too."""
     import build_fmu
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba"))
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba"), GEARMESH_NO_AOT="1")
     build_fmu.warm_up_library(verbose=False, env=env)
     assert list((tmp_path / "numba").rglob("kernel.advance-*.nbi")), "the warm-up compiled nothing"
     code = build_fmu._WARM_LIBRARY

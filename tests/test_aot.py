@@ -1,0 +1,142 @@
+"""The ahead-of-time kernel (gearmesh_fmu.aot, gearmesh_fmu/_jit.py): the same numbers as numba's
+JIT, used only when built from these sources and only for calls with the compiled types, shipped
+in the kernel FMUs, and a process that runs on it does not import numba."""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gearmesh_fmu import _jit
+
+ROOT = Path(__file__).resolve().parent.parent
+PKG = ROOT / "gearmesh_fmu"
+
+RUN = r"""
+import sys, warnings
+import numpy as np
+warnings.simplefilter("ignore")
+from gearmesh_fmu.parameters import resolve
+from gearmesh_fmu.simulation import Simulator
+from gearmesh_fmu import _jit
+sim = Simulator(resolve("reference_run", overrides=dict(t_end=0.02)))
+sim.initialize()
+r = sim.run(contacts=True)
+np.savez(sys.argv[1], **{k: r[k] for k in ("t", "F_mesh", "w_pinion", "mu_mean", "W_friction", "dte")},
+         contacts=r.contacts)
+print(_jit.aot_active(), "numba" in sys.modules)
+"""
+
+
+def _child(code, *args, env=None, cwd=None):
+    r = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True,
+                       env=dict(os.environ, **(env or {})), cwd=cwd or str(ROOT), timeout=900)
+    assert r.returncode == 0, r.stderr[-3000:]
+    return r.stdout.split()
+
+
+@pytest.fixture(scope="module")
+def aot_built(fmu_build):
+    """The session's FMU build compiles the tree's kernel ahead of time (build_fmu.build_aot)."""
+    from gearmesh_fmu import aot
+    assert aot.is_current(PKG), "build_fmu.build_all did not leave a current gearmesh_fmu/_kernel_aot*"
+    return fmu_build
+
+
+def test_argument_check_refuses_what_the_compiled_code_cannot_take():
+    f8 = ("a", "d", 1, "C")
+    m2 = ("a", "d", 2, "C")
+    a = np.zeros(4)
+    assert _jit._matches((1.0, 2, True, a), ("f", "i", "b", f8))
+    assert _jit._matches((np.float64(1.0), np.int64(2), np.bool_(False), a), ("f", "i", "b", f8))
+    assert _jit._matches((3,), ("f",))  # an int where a float goes (converted)
+    refused = [
+        ((1.5,), ("i",)),  # a float where an int goes
+        ((True,), ("f",)),  # a bool where a float goes
+        ((1.0,), ("b",)),
+        ((1.0,), (f8,)),  # a scalar where an array goes (the compiled wrapper would crash)
+        ((np.zeros(4, dtype=np.float32),), (f8,)),
+        ((np.zeros(4, dtype=np.int64),), (f8,)),
+        ((np.zeros((3, 4)),), (f8,)),
+        ((np.zeros((3, 4), order="F"),), (m2,)),  # not C-contiguous
+        ((np.zeros((3, 8))[:, ::2],), (m2,)),
+        ((a, a), (f8,)),  # arity
+    ]
+    ro = np.zeros(4)
+    ro.flags.writeable = False
+    refused.append(((ro,), (f8,)))  # read-only: the kernel writes its arrays
+    for args, desc in refused:
+        assert not _jit._matches(args, desc), (args, desc)
+
+
+def test_aot_run_equals_the_jit_run_and_does_not_import_numba(aot_built, tmp_path):
+    aot_flag, numba_loaded = _child(RUN, str(tmp_path / "aot.npz"))
+    assert (aot_flag, numba_loaded) == ("True", "False")
+    jit_flag, numba_loaded = _child(RUN, str(tmp_path / "jit.npz"), env={"GEARMESH_NO_AOT": "1"})
+    assert (jit_flag, numba_loaded) == ("False", "True")
+    a, j = np.load(tmp_path / "aot.npz"), np.load(tmp_path / "jit.npz")
+    assert len(a["t"]) == len(j["t"]) > 100
+    for k in ("F_mesh", "w_pinion", "mu_mean", "W_friction", "dte"):
+        scale = np.max(np.abs(j[k])) or 1.0
+        assert np.max(np.abs(a[k] - j[k])) <= 1e-10 * scale, k
+    # contact rows (NaN where a contact is out of mesh): the same NaNs, each column to 1e-10
+    ca, cj = a["contacts"], j["contacts"]
+    assert np.array_equal(np.isnan(ca), np.isnan(cj))
+    for col in range(cj.shape[-1]):
+        scale = np.nanmax(np.abs(cj[..., col])) or 1.0
+        assert np.nanmax(np.abs(ca[..., col] - cj[..., col])) <= 1e-10 * scale, col
+
+
+def test_calls_with_other_types_go_to_numba(aot_built, monkeypatch):
+    from gearmesh_fmu import friction
+    if not _jit.aot_active():
+        pytest.skip("this process resolved its functions before the session built the module")
+    c = _jit.Compiled(friction.reduced_modulus.py_func, {})  # same key: friction.reduced_modulus
+    args = (2.06e11, 0.3, 2.06e11, 0.3)
+    seen = []
+    monkeypatch.setattr(c, "_jit_call", lambda *a: seen.append(a) or -1.0)
+    assert c(*args) == pytest.approx(friction.reduced_modulus.py_func(*args), rel=1e-15)
+    assert not seen  # the compiled module served it
+    assert c(np.array([2.06e11]), 0.3, 2.06e11, 0.3) == -1.0  # an array where a float goes
+    assert len(seen) == 1
+
+
+def test_module_of_other_sources_is_not_used(aot_built, tmp_path):
+    check = "from gearmesh_fmu import _jit; print(_jit.aot_active())"
+    for edit in (False, True):
+        dst = tmp_path / ("edited" if edit else "same") / "gearmesh_fmu"
+        shutil.copytree(PKG, dst, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+        if edit:
+            with open(dst / "kernel.py", "a") as fh:
+                fh.write("\n# edited\n")
+        out = _child(check, env={"PYTHONPATH": str(dst.parent)}, cwd=str(dst.parent))
+        assert out == [str(not edit)], (edit, out)
+
+
+def test_kernel_fmus_carry_the_module_and_run_without_numba(aot_built):
+    _, paths, _ = aot_built
+    with zipfile.ZipFile(paths["GearMesh"]) as z:
+        names = z.namelist()
+        meta = json.loads(z.read("resources/gearmesh_fmu/_kernel_aot.json"))
+    assert any(n.startswith("resources/gearmesh_fmu/_kernel_aot.") and n.endswith(".so") for n in names)
+    assert meta["source_hash"] == _jit.package_hash(str(PKG))
+    assert {"kernel.advance", "kernel.evaluate", "kernel.write_output"} <= set(meta["exports"])
+    with zipfile.ZipFile(paths["Motor"]) as z:  # no kernel there
+        assert not [n for n in z.namelist() if "_kernel_aot" in n]
+    code = r"""
+import sys, fmpy
+sv = {"tau_drive": 200.0, "tau_load": 100.0} if "GearMesh.fmu" in sys.argv[1] else {}
+r = fmpy.simulate_fmu(sys.argv[1], stop_time=2e-3, step_size=1e-3, output_interval=1e-3,
+                      start_values=sv, output=["F_mesh", "w_pinion"])
+print("numba" in sys.modules, bool(abs(float(r["F_mesh"][-1])) < 1e9))
+"""
+    for model in ("GearMesh", "GearMeshCompliant"):
+        out = _child(code, str(paths[model]), cwd=str(Path(paths[model]).parent))
+        assert out == ["False", "True"], model
