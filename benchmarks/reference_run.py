@@ -56,6 +56,7 @@ def main(argv=None):
                     help="window for the h vs h/2 check, ending at t-end [s]")
     ap.add_argument("--oracle-window", type=float, default=0.003, help="oracle comparison window [s]")
     ap.add_argument("--cosim", action="store_true", help="also time the 3-FMU co-simulation")
+    ap.add_argument("--repeat", type=int, default=3, help="interleaved library/co-simulation rounds")
     ap.add_argument("--json", help="write the figures to this file")
     a = ap.parse_args(argv)
     warnings.simplefilter("ignore")
@@ -127,22 +128,33 @@ def main(argv=None):
         sys.path.insert(0, str(ROOT / "drivetrain_examples"))
         from acceleration_run import RECORD, run_acceleration
         run_acceleration(None, stop_time=0.01, progress=False)  # build/warm-up
-        res_c = {}
-        for label, rec in (("full recording", None), ("speeds and torques only",
-                                                       ["GearMesh.w_pinion", "Motor.tau", "Load.tau"])):
-            t0 = time.perf_counter()
-            cres = run_acceleration(None, stop_time=a.t_end, progress=False, record=rec)
-            w_c = time.perf_counter() - t0
+        # interleaved rounds (library, then each co-simulation), best of each: the machine's speed
+        # drifts by up to 1.6x within minutes, so a ratio is only meaningful between neighbours
+        runs = {"library": [], "full recording": [], "speeds and torques only": []}
+        for _ in range(a.repeat):
+            _, w_run, _, w_whole = library_run(a.t_end, whole=True)
+            runs["library"].append((w_whole, w_run))
+            for label, rec in (("full recording", None), ("speeds and torques only",
+                                                           ["GearMesh.w_pinion", "Motor.tau", "Load.tau"])):
+                t0 = time.perf_counter()
+                cres = run_acceleration(None, stop_time=a.t_end, progress=False, record=rec)
+                runs[label].append((time.perf_counter() - t0, cres.step_wall_time))
+        lib_whole = min(w for w, _ in runs["library"])
+        lib_run = min(r for _, r in runs["library"])
+        res_c = {"library_whole_s": lib_whole, "library_run_s": lib_run, "rounds": a.repeat}
+        for label, rec in (("full recording", None), ("speeds and torques only", 3)):
+            w_c = min(w for w, _ in runs[label])
+            st = min(s_ for _, s_ in runs[label])
             # whole run (loading the FMUs / building the model, initialisation, stepping) against the
             # library's whole run; the stepping loop against Simulator.run()
-            res_c[label] = {"wall_s": w_c, "rtf": w_c / a.t_end, "stepping_s": cres.step_wall_time,
-                            "overhead_ratio": w_c / wall_whole, "stepping_overhead_ratio": cres.step_wall_time / wall,
-                            "final_w_pinion": float(cres["GearMesh.w_pinion"][-1]),
-                            "recorded": len(rec) if rec else len(RECORD)}
-            ok = "met" if cres.step_wall_time / wall <= 1.05 else "NOT met"
-            print(f"co-simulation ({label}): real-time factor {w_c / a.t_end:.2f}; co-simulation / library: "
-                  f"whole run {w_c / wall_whole:.3f} ({w_c:.2f} s / {wall_whole:.2f} s), stepping loop "
-                  f"{cres.step_wall_time / wall:.3f} (target <= 1.05: {ok})")
+            res_c[label] = {"wall_s": w_c, "rtf": w_c / a.t_end, "stepping_s": st,
+                            "overhead_ratio": w_c / lib_whole, "stepping_overhead_ratio": st / lib_run,
+                            "recorded": rec or len(RECORD)}
+            ok = "met" if st / lib_run <= 1.05 else "NOT met"
+            print(f"co-simulation ({label}, best of {a.repeat} interleaved rounds): real-time factor "
+                  f"{w_c / a.t_end:.2f}; co-simulation / library: whole run {w_c / lib_whole:.3f} "
+                  f"({w_c:.2f} s / {lib_whole:.2f} s), stepping loop {st / lib_run:.3f} ({st:.2f} s / "
+                  f"{lib_run:.2f} s; target <= 1.05: {ok})")
         fig["cosim"] = {"t_end": a.t_end, "step": 1e-3, **res_c}
     if a.json:
         Path(a.json).parent.mkdir(parents=True, exist_ok=True)

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import importlib.util
 import os
+import weakref
 
 _DISABLED = os.environ.get("GEARMESH_NO_JIT", "") not in ("", "0")
 _NO_AOT = os.environ.get("GEARMESH_NO_AOT", "") not in ("", "0")
@@ -113,24 +114,53 @@ def aot_active() -> bool:
 def _matches(args, desc) -> bool:
     """Do the call's arguments have the compiled types?  (The compiled wrappers do not check
     array arguments: a wrong one would crash the process.)"""
-    import numpy as np
-    if len(args) != len(desc):
-        return False
-    for a, d in zip(args, desc):
-        if d == "f":
-            if isinstance(a, (bool, np.bool_)) or not isinstance(a, (float, int, np.floating, np.integer)):
+    return _Checker(desc)(args)
+
+
+class _Checker:
+    """_matches for one compiled signature, with the arrays it has checked remembered by identity
+    (an FMU passes the same state and model arrays at every step: 29 arguments cost 15 us to
+    check, 6 us when remembered).  An array's type is checked when it is first seen."""
+
+    def __init__(self, desc):
+        import numpy as np
+        self._np = np
+        self.n = len(desc)
+        self.floats = [i for i, d in enumerate(desc) if d == "f"]
+        self.ints = [i for i, d in enumerate(desc) if d == "i"]
+        self.bools = [i for i, d in enumerate(desc) if d == "b"]
+        self.arrays = [(i, d[1], d[2], d[3] == "C") for i, d in enumerate(desc) if not isinstance(d, str)]
+        self.seen: dict = {}  # id(array) -> weak reference to an array that passed
+
+    def __call__(self, args) -> bool:
+        np = self._np
+        if len(args) != self.n:
+            return False
+        for i in self.floats:
+            a = args[i]
+            if type(a) is not float and (isinstance(a, (bool, np.bool_))
+                                         or not isinstance(a, (float, int, np.floating, np.integer))):
                 return False
-        elif d == "i":
-            if not isinstance(a, (int, np.integer)) or isinstance(a, np.bool_):
+        for i in self.ints:
+            a = args[i]
+            if type(a) is not int and (not isinstance(a, (int, np.integer)) or isinstance(a, np.bool_)):
                 return False
-        elif d == "b":
-            if not isinstance(a, (bool, np.bool_)):
+        for i in self.bools:
+            if not isinstance(args[i], (bool, np.bool_)):
                 return False
-        else:  # ("a", dtype char, ndim, layout)
-            if not isinstance(a, np.ndarray) or a.dtype.char != d[1] or a.ndim != d[2] \
-                    or not a.flags.writeable or (d[3] == "C" and not a.flags.c_contiguous):
+        seen = self.seen
+        for i, ch, nd, c in self.arrays:
+            a = args[i]
+            ref = seen.get(id(a))
+            if ref is not None and ref() is a:
+                continue
+            if not isinstance(a, np.ndarray) or a.dtype.char != ch or a.ndim != nd \
+                    or not a.flags.writeable or (c and not a.flags.c_contiguous):
                 return False
-    return True
+            if len(seen) > 512:
+                seen.clear()
+            seen[id(a)] = weakref.ref(a)
+        return True
 
 
 class Compiled:
@@ -174,17 +204,19 @@ class Compiled:
         if not variants:
             self._call = self._jit_call
         elif len(variants) == 1:
-            fn, desc = variants[0]
+            fn, check = variants[0][0], _Checker(variants[0][1])
 
             def call(*a):
-                if _matches(a, desc):
+                if check(a):
                     return fn(*a)
                 return self._jit_call(*a)
             self._call = call
         else:
+            checked = [(fn, _Checker(desc)) for fn, desc in variants]
+
             def call(*a):
-                for fn, desc in variants:
-                    if _matches(a, desc):
+                for fn, check in checked:
+                    if check(a):
                         return fn(*a)
                 return self._jit_call(*a)
             self._call = call

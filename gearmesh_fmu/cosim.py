@@ -380,6 +380,51 @@ class CoSimulation:
             last_set: dict[tuple[str, int], float] = {}  # input -> value last set by us
             changed: set[str] = set()  # FMUs whose outputs may differ from the last exchange
 
+            # Outputs are read once per FMU and kept until they can change (FMI: an output changes
+            # only in doStep, or when an input it depends on is set -- the declared dependencies,
+            # every input when undeclared): one getReal per FMU reads every Real the master needs
+            # of it (its connected outputs and recorded variables), and the values are reused.
+            wanted: dict[str, list[int]] = {name: [] for name in slaves}
+            for src, svr, _, _ in link:
+                if svr not in wanted[src.name]:
+                    wanted[src.name].append(svr)
+            for f, (vrs, _, types) in rec_groups.items():
+                for vr, ty in zip(vrs, types):
+                    if ty == "Real" and vr not in wanted[f]:
+                        wanted[f].append(vr)
+            # FMU -> output value reference -> value references of the inputs it depends on (None: all)
+            depends: dict[str, dict[int, set[int] | None]] = {}
+            for name, sl in slaves.items():
+                ins = {sl.vars[i].valueReference for i in sl.inputs}
+                by_vr = {}
+                for vr in wanted[name]:
+                    vname = next(v.name for v in sl.md.modelVariables if v.valueReference == vr
+                                 and v.type == "Real")
+                    d = sl.out_deps.get(vname) if vname in sl.out_deps else None
+                    by_vr[vr] = None if d is None else {sl.vars[i].valueReference for i in d} & ins
+                depends[name] = by_vr
+            cache: dict[str, dict[int, float]] = {name: {} for name in slaves}
+            # declared dependencies hold from the end of initialisation on; before, every set input
+            # drops all of its FMU's values
+            use_deps = [False]
+
+            def read(src, vr, tt):
+                c = cache[src.name]
+                if vr not in c:
+                    vrs = wanted[src.name]
+                    c.update(zip(vrs, src.get_reals(vrs, t=tt)))
+                return c[vr]
+
+            def forget(name, input_vr=None):
+                """Drop the outputs of FMU name that may have changed (all, or those that depend
+                on the input just set)."""
+                c = cache[name]
+                if input_vr is None:
+                    c.clear()
+                    return
+                for vr in [v for v in c if depends[name][v] is None or input_vr in depends[name][v]]:
+                    del c[vr]
+
             def put(dst, dvr, val, tt):
                 key = (dst.name, dvr)
                 if last_set.get(key) == val:  # setting an input to its value is a no-op (FMI)
@@ -387,28 +432,34 @@ class CoSimulation:
                 dst.call("setReal", [dvr], [val], t=tt)
                 last_set[key] = val
                 changed.add(dst.name)  # a direct-feedthrough output of dst may change
+                forget(dst.name, dvr if use_deps[0] else None)
 
             def exchange(tt, links=link, passes=1):
                 for _ in range(passes):
                     if snapshot:  # read every output first, then set every input
-                        vals = [src.get_reals([svr], t=tt)[0] for src, svr, _, _ in links]
+                        vals = [read(src, svr, tt) for src, svr, _, _ in links]
                         for (_, _, dst, dvr), val in zip(links, vals):
                             put(dst, dvr, val, tt)
                         continue
                     for src, svr, dst, dvr in links:
-                        put(dst, dvr, src.get_reals([svr], t=tt)[0], tt)
+                        put(dst, dvr, read(src, svr, tt), tt)
 
-            # one get call per FMU and type
+            # recorded Reals from the same reads; Integers and Booleans one get call per FMU and type
+            rec_real = []  # (slave, value references, row indices)
             rec_calls = []  # (slave, fmpy getter name, value references, row indices)
             for f, (vrs, ks, types) in rec_groups.items():
-                for ty, getter in (("Real", "getReal"), ("Integer", "getInteger"),
-                                   ("Boolean", "getBoolean")):
+                sel = [i for i, x in enumerate(types) if x == "Real"]
+                if sel:
+                    rec_real.append((slaves[f], [vrs[i] for i in sel], [ks[i] for i in sel]))
+                for ty, getter in (("Integer", "getInteger"), ("Boolean", "getBoolean")):
                     sel = [i for i, x in enumerate(types) if x == ty]
                     if sel:
                         rec_calls.append((slaves[f], getter, [vrs[i] for i in sel],
                                           [ks[i] for i in sel]))
 
             def sample(j, tt):
+                for s, vrs, ks in rec_real:
+                    data[ks, j] = [read(s, vr, tt) for vr in vrs]
                 for s, getter, vrs, ks in rec_calls:
                     data[ks, j] = [float(x) for x in s.call(getter, vrs, t=tt)]
 
@@ -431,6 +482,8 @@ class CoSimulation:
             for s in slaves.values():
                 s.call("exitInitializationMode", t=start_time)
                 s.initialized = True
+                forget(s.name)
+            use_deps[0] = True
             n_pass = 1 if snapshot else n_pass
             exchange(start_time, passes=n_pass)
             changed.clear()
@@ -448,12 +501,14 @@ class CoSimulation:
                     if self.order == "jacobi":
                         for name in self.step_order:
                             slaves[name].call("doStep", t, step_size, t=t)
+                            forget(name)
                     else:
                         # each FMU with its inputs refreshed from the outputs that changed since
                         # the last full exchange (FMUs stepped before it, or whose inputs were set)
                         for name in self.step_order:
                             exchange(t, [c for c in into[name] if c[0].name in changed])
                             slaves[name].call("doStep", t, step_size, t=t)
+                            forget(name)
                             changed.add(name)
                     t = times[j]
                     exchange(t, passes=n_pass)

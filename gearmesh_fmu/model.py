@@ -403,6 +403,16 @@ def mesh_stiffness_matrix(model: Model, n_samples: int = 400) -> np.ndarray:
     """Mean over one mesh cycle of sum_c k_c h_c h_c^T (the linearised mesh)."""
     pbt, rb1 = model.r("p_bt"), model.r("r_b1")
     nd = model.n_dof
+    if model.ip[K.IP_MESH] == K.MESH_PARALLEL:
+        # every sample at once: h_c = H0 + s_c H1 + b_c H2 with the group rows of contact c
+        th = (np.arange(n_samples) + 0.5) / n_samples * pbt / rb1
+        k = active_stiffness(model, th)  # (samples, contacts), 0 out of mesh
+        s, _ = contact_positions(model, th)
+        H = model.gtab[model.ginfo[model.ci[:, K.CI_GROUP], K.GI_OFF]]  # (contacts, rows, DOFs)
+        h = (H[None, :, K.GV_H0] + s[:, :, None] * H[None, :, K.GV_H1]
+             + model.cs[None, :, K.CS_B, None] * H[None, :, K.GV_H2])
+        h = h.reshape(-1, nd)
+        return (h * k.reshape(-1, 1)).T @ h / n_samples
     Km = np.zeros((nd, nd))
     for i in range(n_samples):
         th = (i + 0.5) / n_samples * pbt / rb1

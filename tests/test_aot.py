@@ -96,8 +96,8 @@ def test_aot_run_equals_the_jit_run_and_does_not_import_numba(aot_built, tmp_pat
 
 def test_calls_with_other_types_go_to_numba(aot_built, monkeypatch):
     from gearmesh_fmu import friction
-    if not _jit.aot_active():
-        pytest.skip("this process resolved its functions before the session built the module")
+    monkeypatch.setattr(_jit, "_aot", None)  # (re)load the table: the session built the module just now
+    assert _jit.aot_active()
     c = _jit.Compiled(friction.reduced_modulus.py_func, {})  # same key: friction.reduced_modulus
     args = (2.06e11, 0.3, 2.06e11, 0.3)
     seen = []
