@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import importlib.util
 import os
-import weakref
+from operator import itemgetter
 
 _DISABLED = os.environ.get("GEARMESH_NO_JIT", "") not in ("", "0")
 _NO_AOT = os.environ.get("GEARMESH_NO_AOT", "") not in ("", "0")
@@ -118,9 +118,9 @@ def _matches(args, desc) -> bool:
 
 
 class _Checker:
-    """_matches for one compiled signature, with the arrays it has checked remembered by identity
-    (an FMU passes the same state and model arrays at every step: 29 arguments cost 15 us to
-    check, 6 us when remembered).  An array's type is checked when it is first seen."""
+    """_matches for one compiled signature.  The arrays of the last call that passed are kept (and
+    so alive) and recognised by identity: an FMU passes the same state and model arrays at every
+    step (advance's 29 arguments: 15 us to check, 4.6 us when recognised)."""
 
     def __init__(self, desc):
         import numpy as np
@@ -130,7 +130,11 @@ class _Checker:
         self.ints = [i for i, d in enumerate(desc) if d == "i"]
         self.bools = [i for i, d in enumerate(desc) if d == "b"]
         self.arrays = [(i, d[1], d[2], d[3] == "C") for i, d in enumerate(desc) if not isinstance(d, str)]
-        self.seen: dict = {}  # id(array) -> weak reference to an array that passed
+        idx = [i for i, *_ in self.arrays]
+        self._pick = (lambda a: ()) if not idx else (
+            (lambda a, i=idx[0]: (a[i],)) if len(idx) == 1 else itemgetter(*idx))
+        self._last = ()  # the arrays of the last call that passed
+        self._last_ids = None
 
     def __call__(self, args) -> bool:
         np = self._np
@@ -148,18 +152,15 @@ class _Checker:
         for i in self.bools:
             if not isinstance(args[i], (bool, np.bool_)):
                 return False
-        seen = self.seen
-        for i, ch, nd, c in self.arrays:
-            a = args[i]
-            ref = seen.get(id(a))
-            if ref is not None and ref() is a:
-                continue
+        arrs = self._pick(args)
+        ids = tuple(map(id, arrs))
+        if ids == self._last_ids:  # the same objects (kept alive, so their ids are not reused)
+            return True
+        for (i, ch, nd, c), a in zip(self.arrays, arrs):
             if not isinstance(a, np.ndarray) or a.dtype.char != ch or a.ndim != nd \
                     or not a.flags.writeable or (c and not a.flags.c_contiguous):
                 return False
-            if len(seen) > 512:
-                seen.clear()
-            seen[id(a)] = weakref.ref(a)
+        self._last, self._last_ids = arrs, ids
         return True
 
 
@@ -184,6 +185,9 @@ class Compiled:
 
     def __repr__(self):
         return f"<compiled function {self.__module__}.{self.__name__}>"
+
+    def __reduce__(self):  # pickled by name, like a function
+        return _by_name, (self.__module__, self.__qualname__)
 
     def __call__(self, *args):
         return self._call(*args)
@@ -221,6 +225,14 @@ class Compiled:
                 return self._jit_call(*a)
             self._call = call
         return self._call(*args)
+
+
+def _by_name(module: str, qualname: str):
+    import importlib
+    obj = importlib.import_module(module)
+    for part in qualname.split("."):
+        obj = getattr(obj, part)
+    return obj
 
 
 def njit(*args, **kwargs):

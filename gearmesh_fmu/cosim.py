@@ -380,14 +380,17 @@ class CoSimulation:
             last_set: dict[tuple[str, int], float] = {}  # input -> value last set by us
             changed: set[str] = set()  # FMUs whose outputs may differ from the last exchange
 
-            # Outputs are read once per FMU and kept until they can change (FMI: an output changes
-            # only in doStep, or when an input it depends on is set -- the declared dependencies,
-            # every input when undeclared): one getReal per FMU reads every Real the master needs
-            # of it (its connected outputs and recorded variables), and the values are reused.
-            wanted: dict[str, list[int]] = {name: [] for name in slaves}
+            # Outputs are read in one getReal per FMU and kept until they can change (FMI: an output
+            # changes only in doStep, or when an input it depends on is set -- the declared
+            # dependencies, every input when undeclared): the connected outputs of an FMU together
+            # when one is needed, its recorded Reals together at the sample, each value reused.
+            # (The recorded ones are not read with the connected ones: an input set in between
+            # would make an FMU such as GearMesh evaluate its outputs twice.)
+            linked: dict[str, list[int]] = {name: [] for name in slaves}
             for src, svr, _, _ in link:
-                if svr not in wanted[src.name]:
-                    wanted[src.name].append(svr)
+                if svr not in linked[src.name]:
+                    linked[src.name].append(svr)
+            wanted: dict[str, list[int]] = {name: list(v) for name, v in linked.items()}
             for f, (vrs, _, types) in rec_groups.items():
                 for vr, ty in zip(vrs, types):
                     if ty == "Real" and vr not in wanted[f]:
@@ -411,9 +414,16 @@ class CoSimulation:
             def read(src, vr, tt):
                 c = cache[src.name]
                 if vr not in c:
-                    vrs = wanted[src.name]
+                    vrs = [v for v in linked[src.name] if v not in c] or [vr]
                     c.update(zip(vrs, src.get_reals(vrs, t=tt)))
                 return c[vr]
+
+            def read_all(src, vrs, tt):
+                c = cache[src.name]
+                missing = [v for v in vrs if v not in c]
+                if missing:
+                    c.update(zip(missing, src.get_reals(missing, t=tt)))
+                return [c[v] for v in vrs]
 
             def forget(name, input_vr=None):
                 """Drop the outputs of FMU name that may have changed (all, or those that depend
@@ -459,7 +469,7 @@ class CoSimulation:
 
             def sample(j, tt):
                 for s, vrs, ks in rec_real:
-                    data[ks, j] = [read(s, vr, tt) for vr in vrs]
+                    data[ks, j] = read_all(s, vrs, tt)
                 for s, getter, vrs, ks in rec_calls:
                     data[ks, j] = [float(x) for x in s.call(getter, vrs, t=tt)]
 

@@ -140,3 +140,9 @@ print("numba" in sys.modules, bool(abs(float(r["F_mesh"][-1])) < 1e9))
     for model in ("GearMesh", "GearMeshCompliant"):
         out = _child(code, str(paths[model]), cwd=str(Path(paths[model]).parent))
         assert out == ["False", "True"], model
+
+
+def test_compiled_functions_pickle_by_name():
+    import pickle
+    from gearmesh_fmu import kernel
+    assert pickle.loads(pickle.dumps(kernel.advance)) is kernel.advance
