@@ -30,8 +30,8 @@ MODULE = "_kernel_aot"
 
 
 def _workloads() -> None:
-    """The calls an FMU and a library run make (2 ms each), so that every Python-called compiled
-    function has its argument types recorded by numba."""
+    """The calls an FMU and a library run make (2 ms each; 0.5 ms of the larger topologies), so
+    that every Python-called compiled function has its argument types recorded by numba."""
     import warnings
 
     from .compliant import CompliantSimulator
@@ -57,6 +57,13 @@ def _workloads() -> None:
     ref = Simulator(resolve("reference_run", overrides=dict(t_end=2e-3)))
     ref.initialize()
     ref.run(contacts=True)
+    # the other topologies and stiffness models (the set-up evaluates the tabulated and Fourier
+    # stiffness from Python): the 24-DOF herringbone and the hypoid
+    for case in ("herringbone_marine_24dof", "hypoid"):
+        p = resolve(case, overrides=dict(t_end=5e-4))
+        sim = Simulator(p)
+        sim.initialize(p["T_drive"] if p["drive_mode"] == "torque" else 0.0, 0.0)
+        sim.run()
 
 
 def _descriptor(ty):

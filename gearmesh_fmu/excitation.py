@@ -37,8 +37,8 @@ def random_fields(p, n_halves: int, n_pairs: int, n_slices: int):
     rms = p["te_amplitude"] / math.sqrt(2.0)
     fp = np.zeros((n_halves, z1, ng, n_slices))
     fg = np.zeros((n_halves, z2, ng, n_slices))
-    if p["te_model"] != "profile_random":
-        return fp[:, :1, :2, :], fg[:, :1, :2, :]
+    if p["te_model"] != "profile_random":  # placeholders, C-ordered like every kernel array
+        return np.ascontiguousarray(fp[:, :1, :2, :]), np.ascontiguousarray(fg[:, :1, :2, :])
     for h in range(n_halves):
         rng = np.random.default_rng(int(p["te_seed"] if h == 0 else p["te_seed2"]))
         fp[h] = rng.normal(0.0, rms, (z1, ng, n_slices))

@@ -146,3 +146,25 @@ def test_compiled_functions_pickle_by_name():
     import pickle
     from gearmesh_fmu import kernel
     assert pickle.loads(pickle.dumps(kernel.advance)) is kernel.advance
+
+
+def test_every_topology_and_law_runs_on_the_compiled_module(aot_built):
+    """The module covers what the FMUs and studies run, not only the workloads' default case."""
+    code = r"""
+import sys, warnings
+warnings.simplefilter("ignore")
+from gearmesh_fmu.parameters import resolve
+from gearmesh_fmu.simulation import Simulator
+from gearmesh_fmu import _jit
+for case, ov in (("hypoid", {}), ("herringbone_marine_24dof", {}), ("herringbone_marine", {}),
+                 ("helical_stickslip", dict(friction_model="ehl")), ("helical_stickslip", dict(te_model="profile_random")),
+                 ("helical_stickslip", dict(stick_model="elastic", friction_model="mixed"))):
+    p = resolve(case, overrides=dict(t_end=5e-4, **ov))
+    s = Simulator(p)
+    s.initialize(p["T_drive"] if p["drive_mode"] == "torque" else 0.0, 0.0)
+    s.run()
+print("numba" in sys.modules, [c.key for c in _jit.REGISTRY if c.python_calls])
+"""
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=str(ROOT), timeout=900)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert r.stdout.split()[0] == "False", r.stdout  # nothing reached numba
