@@ -411,8 +411,10 @@ def mesh_stiffness_matrix(model: Model, n_samples: int = 400) -> np.ndarray:
         H = model.gtab[model.ginfo[model.ci[:, K.CI_GROUP], K.GI_OFF]]  # (contacts, rows, DOFs)
         h = (H[None, :, K.GV_H0] + s[:, :, None] * H[None, :, K.GV_H1]
              + model.cs[None, :, K.CS_B, None] * H[None, :, K.GV_H2])
+        # einsum's own loop, not a matrix product: a product this size runs on OpenBLAS's threads,
+        # which then spin for a while on the other core and slowed the kernel run after it by 15 %
         h = h.reshape(-1, nd)
-        return (h * k.reshape(-1, 1)).T @ h / n_samples
+        return np.einsum("n,nj,nk->jk", k.reshape(-1), h, h) / n_samples
     Km = np.zeros((nd, nd))
     for i in range(n_samples):
         th = (i + 0.5) / n_samples * pbt / rb1

@@ -168,3 +168,13 @@ print("numba" in sys.modules, [c.key for c in _jit.REGISTRY if c.python_calls])
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=str(ROOT), timeout=900)
     assert r.returncode == 0, r.stderr[-3000:]
     assert r.stdout.split()[0] == "False", r.stdout  # nothing reached numba
+
+
+def test_the_fmu_helper_hashes_the_package_as_the_library_does():
+    """The FMU bootstrap (fmu_src/_gmfmu_common.py) cannot import the package it is about to place
+    on sys.path, so it has its own copy of the source hash; the two must agree."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("_gmfmu_common_hashcheck", ROOT / "fmu_src" / "_gmfmu_common.py")
+    common = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(common)
+    assert common.package_hash(str(PKG)) == _jit.package_hash(str(PKG))
