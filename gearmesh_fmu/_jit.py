@@ -189,7 +189,9 @@ class Compiled:
     def __reduce__(self):  # pickled by name, like a function
         return _by_name, (self.__module__, self.__qualname__)
 
-    def __call__(self, *args):
+    def __call__(self, *args, **kwargs):
+        if kwargs:  # the compiled module takes positional arguments only
+            return self._jit_call(*args, **kwargs)
         return self._call(*args)
 
     def dispatcher(self):
@@ -199,9 +201,9 @@ class Compiled:
             self._disp = numba.njit(**self.targetoptions)(self.py_func)
         return self._disp
 
-    def _jit_call(self, *args):
+    def _jit_call(self, *args, **kwargs):
         self.python_calls += 1
-        return self.dispatcher()(*args)
+        return self.dispatcher()(*args, **kwargs)
 
     def _first_call(self, *args):
         variants = _load_aot().get(self.key)
