@@ -59,6 +59,27 @@ def package_hash(pkg_dir: str = PACKAGE_DIR) -> str:
     return h.hexdigest()[:16]
 
 
+#: the ahead-of-time module and its table (gearmesh_fmu.aot writes them next to the sources)
+AOT_MODULE = "_kernel_aot"
+AOT_META = "_kernel_aot.json"
+
+
+def hash_int(h: str) -> int:
+    """A source hash as the int64 the compiled module returns from its source_hash()."""
+    return int(h[:15], 16)
+
+
+def current_table(pkg_dir: str = PACKAGE_DIR) -> dict | None:
+    """The ahead-of-time table of pkg_dir when it was written for these sources, else None."""
+    import json
+    try:
+        with open(os.path.join(pkg_dir, AOT_META)) as fh:
+            meta = json.load(fh)
+    except (OSError, ValueError):
+        return None
+    return meta if meta.get("source_hash") == package_hash(pkg_dir) else None
+
+
 def _import_numba():
     """Import numba and teach it to type a wrapper as its dispatcher (once)."""
     global _numba_ready
@@ -85,16 +106,11 @@ def _load_aot() -> dict:
     if _NO_AOT or _DISABLED:
         return _aot
     try:
-        import json
-        meta_path = os.path.join(PACKAGE_DIR, "_kernel_aot.json")
-        if not os.path.isfile(meta_path):
-            return _aot
-        with open(meta_path) as fh:
-            meta = json.load(fh)
-        if meta.get("source_hash") != package_hash():
+        meta = current_table()
+        if meta is None:
             return _aot
         from . import _kernel_aot as mod  # noqa: PLC0415 - optional, built by gearmesh_fmu.aot
-        if mod.source_hash() != int(meta["source_hash"][:15], 16):
+        if mod.source_hash() != hash_int(meta["source_hash"]):
             return _aot
         table = {}
         for key, variants in meta["exports"].items():
@@ -209,14 +225,6 @@ class Compiled:
         variants = _load_aot().get(self.key)
         if not variants:
             self._call = self._jit_call
-        elif len(variants) == 1:
-            fn, check = variants[0][0], _Checker(variants[0][1])
-
-            def call(*a):
-                if check(a):
-                    return fn(*a)
-                return self._jit_call(*a)
-            self._call = call
         else:
             checked = [(fn, _Checker(desc)) for fn, desc in variants]
 

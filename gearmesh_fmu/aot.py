@@ -25,8 +25,8 @@ from pathlib import Path
 
 from . import _jit
 
-META = "_kernel_aot.json"
-MODULE = "_kernel_aot"
+META = _jit.AOT_META
+MODULE = _jit.AOT_MODULE
 
 
 def _workloads() -> None:
@@ -127,7 +127,7 @@ def build(out_dir: str | Path = _jit.PACKAGE_DIR, verbose: bool = True) -> Path:
             cc.export(name, sig)(_forwarder(c._disp, len(sig.args)))
             exports.setdefault(c.key, []).append([name, desc])
     ns: dict = {}
-    exec(f"def source_hash():\n    return {int(src_hash[:15], 16)}\n", ns)  # noqa: S102
+    exec(f"def source_hash():\n    return {_jit.hash_int(src_hash)}\n", ns)  # noqa: S102
     cc.export("source_hash", types.int64())(ns["source_hash"])
     # the module and its table replace the old pair only together: the table is written last
     meta = out_dir / META
@@ -148,11 +148,7 @@ def build(out_dir: str | Path = _jit.PACKAGE_DIR, verbose: bool = True) -> Path:
 def is_current(pkg_dir: str | Path = _jit.PACKAGE_DIR) -> bool:
     """Is there a module built from these exact sources in pkg_dir?"""
     pkg_dir = Path(pkg_dir)
-    try:
-        meta = json.loads((pkg_dir / META).read_text())
-    except (OSError, ValueError):
-        return False
-    return meta.get("source_hash") == _jit.package_hash(str(pkg_dir)) and any(pkg_dir.glob(f"{MODULE}.*.so"))
+    return _jit.current_table(str(pkg_dir)) is not None and any(pkg_dir.glob(f"{MODULE}.*.so"))
 
 
 def build_in_subprocess(pkg_dir: str | Path = _jit.PACKAGE_DIR, verbose: bool = True,

@@ -399,13 +399,10 @@ class CoSimulation:
             depends: dict[str, dict[int, set[int] | None]] = {}
             for name, sl in slaves.items():
                 ins = {sl.vars[i].valueReference for i in sl.inputs}
-                by_vr = {}
-                for vr in wanted[name]:
-                    vname = next(v.name for v in sl.md.modelVariables if v.valueReference == vr
-                                 and v.type == "Real")
-                    d = sl.out_deps.get(vname) if vname in sl.out_deps else None
-                    by_vr[vr] = None if d is None else {sl.vars[i].valueReference for i in d} & ins
-                depends[name] = by_vr
+                real_name = {v.valueReference: v.name for v in sl.md.modelVariables if v.type == "Real"}
+                deps = {vr: sl.out_deps.get(real_name[vr]) for vr in wanted[name]}
+                depends[name] = {vr: None if d is None else {sl.vars[i].valueReference for i in d} & ins
+                                 for vr, d in deps.items()}
             cache: dict[str, dict[int, float]] = {name: {} for name in slaves}
             # declared dependencies hold from the end of initialisation on; before, every set input
             # drops all of its FMU's values
