@@ -2,7 +2,9 @@
 """Reference-run benchmark (docs/reference_run.md): the reference acceleration run.
 
 Prints (and writes to ``--json``):
-* library alone: wall time per simulated second (real-time factor), step size, steps, events;
+* library alone: wall time per simulated second (real-time factor; best of --repeat runs, each
+  round also timing the run with the friction law at every stage, mu_update "stage"), step size,
+  steps, events;
 * convergence: RMS mesh force and stick statistics at h and h/2 (same window);
 * speed-up of the compiled kernel over the readable solve_ivp oracle (``reference.py``) on a
   short window of the same case with the sliding model (the oracle has no stick-slip);
@@ -56,7 +58,8 @@ def main(argv=None):
                     help="window for the h vs h/2 check, ending at t-end [s]")
     ap.add_argument("--oracle-window", type=float, default=0.003, help="oracle comparison window [s]")
     ap.add_argument("--cosim", action="store_true", help="also time the 3-FMU co-simulation")
-    ap.add_argument("--repeat", type=int, default=3, help="interleaved library/co-simulation rounds")
+    ap.add_argument("--repeat", type=int, default=3, help="rounds (best of): library runs, and with --cosim "
+                    "interleaved library/co-simulation rounds")
     ap.add_argument("--json", help="write the figures to this file")
     a = ap.parse_args(argv)
     warnings.simplefilter("ignore")
@@ -66,8 +69,19 @@ def main(argv=None):
     # warm-up (numba compile / cache load) outside the timing
     library_run(0.002)
 
-    res, wall, h, wall_whole = library_run(a.t_end, whole=True)
+    # best of --repeat rounds (the machine's speed drifts): the reference run as set, and the same run
+    # with the friction law evaluated at every stage (mu_update "stage") for comparison
+    best = None
+    stage_walls = []
+    for _ in range(max(a.repeat, 1)):
+        run = library_run(a.t_end, whole=True)
+        if best is None or run[1] < best[1]:
+            best = run
+        stage_walls.append(library_run(a.t_end, dict(mu_update="stage"))[1])
+    res, wall, h, wall_whole = best
+    wall_stage = min(stage_walls)
     fig["library"] = {"t_end": a.t_end, "wall_s": wall, "whole_s": wall_whole, "rtf": wall / a.t_end, "step_s": h,
+                      "rounds": max(a.repeat, 1), "wall_s_mu_update_stage": wall_stage,
                       "steps": res.stats["steps"], "kinematic_events": res.stats["kinematic_events"],
                       "located_events": res.stats["state_events"], "stick_events": res.stats["stick_events"],
                       "final_w_pinion": float(res["w_pinion"][-1]),
@@ -81,6 +95,8 @@ def main(argv=None):
           f"initialising the model {wall_whole:.2f} s) "
           f"(step {h:.3g} s, {int(res.stats['steps'])} steps, {int(res.stats['kinematic_events'])} "
           f"mesh-set changes, {int(res.stats['state_events'])} located events)")
+    print(f"library with the friction law at every stage (mu_update 'stage'): real-time factor "
+          f"{wall_stage / a.t_end:.2f} (the reference run takes {wall / wall_stage:.2f} of it)")
 
     # convergence: h vs h/2 over the last conv-window of a shorter run at the top of the ramp
     p0 = resolve("reference_run")

@@ -124,9 +124,11 @@ def xu_mu(Ph_GPa, SR, Ve, nu0_cP, R, S_um, b1, b2, b3, b4, b5, b6, b7, b8, b9):
                     + b7 * math.log(nu0_cP) + b8 * math.log(R))
 
 
-@njit(cache=True, fastmath=FAST)
-def xu_mu_scalar(w, R, vs, Ve, ve_floor, e_2pi, lg_nu0, c0, b2, b3, b4, b5, b6, b8, mu_cap):
-    """Xu mu with the guards of SPEC 6, scalar arguments only (the kernel's hot path).
+@njit(cache=True, fastmath=FAST, inline="always")
+def xu_mu_beta(w, R, vs, Ve, ve_floor, e_2pi, lg_nu0, c0, b2, b3, b4, b5, b6, b8, mu_cap):
+    """Xu mu with the guards of SPEC 6, scalar arguments only (the kernel's hot path), and its
+    load exponent beta = d ln(mu) / d ln(w) = (b2 + g (b4 - b5 exp(-g))) / 2 (Ph ~ w^1/2, g ~ Ph;
+    0 where mu is capped or zero).
 
     The same formula as :func:`xu_mu`, the powers written as exp of a sum of logarithms, with the
     constant factors precomputed: e_2pi = E'/2pi, lg_nu0 = log10(nu0 [cP]),
@@ -137,15 +139,22 @@ def xu_mu_scalar(w, R, vs, Ve, ve_floor, e_2pi, lg_nu0, c0, b2, b3, b4, b5, b6, 
         ve = ve_floor
     avs = abs(vs)
     if w <= 0.0 or R <= 0.0 or avs <= 0.0:
-        return 0.0
+        return 0.0, 0.0
     Ph = math.sqrt(w * e_2pi / R) * 1e-9  # GPa
     SR = avs / ve
     g = SR * Ph * lg_nu0  # |SR| Ph log10(nu0)
-    f = c0 + b4 * g + b5 * math.exp(-g)
+    eg = math.exp(-g)
+    f = c0 + b4 * g + b5 * eg
     mu = math.exp(f + b2 * math.log(Ph) + b3 * math.log(SR) + b6 * math.log(ve) + b8 * math.log(R))
     if mu > mu_cap:
-        mu = mu_cap
-    return mu
+        return mu_cap, 0.0
+    return mu, 0.5 * (b2 + g * (b4 - b5 * eg))
+
+
+@njit(cache=True, fastmath=FAST)
+def xu_mu_scalar(w, R, vs, Ve, ve_floor, e_2pi, lg_nu0, c0, b2, b3, b4, b5, b6, b8, mu_cap):
+    """Xu mu with the guards of SPEC 6, scalar arguments only (:func:`xu_mu_beta` without beta)."""
+    return xu_mu_beta(w, R, vs, Ve, ve_floor, e_2pi, lg_nu0, c0, b2, b3, b4, b5, b6, b8, mu_cap)[0]
 
 
 @njit(cache=True, inline="always")

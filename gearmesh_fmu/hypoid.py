@@ -657,10 +657,13 @@ def build_hypoid_model(p):
     ip[K.IP_STIFF] = 1  # the tooth-pair stiffness table over sigma
     ip[K.IP_TE] = te_code
     ip[K.IP_STICK] = 0
+    from .parameters import ParameterError
     if p.get("slice_events", "land") != "land":
-        from .parameters import ParameterError
         raise ParameterError(f"parameter 'slice_events' = {p['slice_events']!r} is invalid for gear_type 'hypoid': "
                              f"expected 'land' (the entry/exit correction is for the slices of parallel-axis pairs)")
+    if p.get("mu_update", "stage") != "stage":
+        raise ParameterError(f"parameter 'mu_update' = {p['mu_update']!r} is invalid for gear_type 'hypoid': "
+                             f"expected 'stage' (the once-per-step law is for the xu law of parallel-axis pairs)")
     ip[K.IP_DRIVE] = DRIVE_CODES[p["drive_mode"]]
     ip[K.IP_LOAD] = 1
     ip[K.IP_FREEZE] = 1 if (p["friction_model"] in ("constant", "mixed") and p["friction_sign_width"] == 0.0) else 0

@@ -57,7 +57,7 @@ from .drives import (DRIVE_FLANGE, EXT_FLANGE_IN, EXT_FLANGE_OUT, flange_shaft, 
 from .excitation import te_value
 from .friction import (FAST, FP_B, FP_E_2PI, FP_LG_NU0, FP_MU_CAP, FP_SIGN_EPS, FP_VE_FLOOR, FP_XU_CONST,
                        LAW_PRESCRIBED, contact_mu, contact_mu_point, friction_direction, prescribed_slot,
-                       xu_mu_scalar)
+                       xu_mu_beta, xu_mu_scalar)
 from .stiffness import fourier_k, table_k
 
 # ---- state layout: y = [theta_ref, phi (n), v (n), extras]
@@ -74,8 +74,10 @@ def n_state(n_dof: int) -> int:
 
 # ---- integer parameters ip[]
 (IP_NHALF, IP_P, IP_N, IP_LAW, IP_STIFF, IP_TE, IP_STICK, IP_DRIVE, IP_LOAD, IP_FREEZE, IP_TEGRID,
- IP_NDOF, IP_IREF, IP_MESH, IP_SLICE_EV) = range(15)
-N_IP = 15
+ IP_NDOF, IP_IREF, IP_MESH, IP_SLICE_EV, IP_MU_STEP) = range(16)
+N_IP = 16
+# IP_MU_STEP: 1 = the friction law is evaluated once per step (mu_update = "step"): the RK4 stages
+# inside a step take each contact's mu from the quadratic through its last three step-start values
 # IP_SLICE_EV: 0 steps land on slice entries/exits; 1 they step over them and the impulse of the
 # entering/leaving slice over the part of the step it was missed or wrongly applied is added
 # (advance, slice_impulse_correction)
@@ -114,7 +116,16 @@ N_CS = 9
 CI_HALF, CI_SLOT, CI_SLICE, CI_GROUP = range(4)
 N_CI = 4
 MI_ACTIVE, MI_FLANK, MI_STUCK = 0, 1, 2
-MF_SDIR, MF_T0 = 0, 1
+(MF_SDIR, MF_T0, MF_MH0, MF_MH1, MF_MH2, MF_MW0, MF_MW1, MF_MW2, MF_MV0, MF_MV1, MF_MV2, MF_MP0, MF_MP1,
+ MF_MP2, MF_MCF, MF_MCV, MF_MTF, MF_MTV, MF_MHN, MF_NEW) = range(20)
+N_MF = 20
+# MF_NEW: 1 for a contact that entered the mesh at the last kinematic mode switch (AX_MUX 3)
+# mu_update = "step" (push_mu_history): MF_MH0..2 the contact's mu at the last three step starts
+# (st ST_TH0..2), MF_MW0..2 its |F| there, MF_MV0..2 its |v_s|; the law's slopes at the newest node,
+# d mu / d|F| (MF_MCF) and d mu / d|v_s| (MF_MCV); MF_MP0..2 = mu - MCF |F| - MCV |v_s| at the three
+# nodes (the part of mu not following the fast load and sliding speed); the bounds of the first-order
+# move, MU_STEP_REL of |F| and |v_s| at the newest node (MF_MTF, MF_MTV); MF_MHN how many nodes are
+# from the contact's current stay in mesh
 
 # ---- group vectors (rows of gtab / gcur; see topology.py) and group info
 NVEC = 10
@@ -136,18 +147,24 @@ N_OD = 8
 
 # ---- per-contact work columns
 (CW_F, CW_F1, CW_MU, CW_VS, CW_DEL, CW_DDEL, CW_K, CW_A, CW_B, CW_LAM, CW_S, CW_FE,
- CW_G, CW_PAIR, CW_G0, CW_G1, CW_G2, CW_EB) = range(18)
-N_CW = 18  # CW_EB: the bristle's elastic energy k_t z^2 / 2 (stick_model elastic, in its elastic mode)
+ CW_G, CW_PAIR, CW_G0, CW_G1, CW_G2, CW_EB, CW_BETA, CW_BETAV) = range(20)
+N_CW = 20  # CW_BETA, CW_BETAV: d ln mu / d ln |F|, d ln mu / d ln |v_s| of the law here (xu; else 0)  # CW_EB: the bristle's elastic energy k_t z^2 / 2 (stick_model elastic, in its elastic mode)
 
 # ---- aggregated quantities aux[]
 (AX_S, AX_SF, AX_M1, AX_M2, AX_FMX, AX_PF, AX_PDM, AX_PEX, AX_MUM, AX_LAMM, AX_NC, AX_NST,
- AX_TD, AX_TL, AX_EMESH, AX_PLOSS, AX_FMY, AX_FMZ, AX_ESTR, AX_WD, AX_WL) = range(21)
-N_AX = 21
+ AX_TD, AX_TL, AX_EMESH, AX_PLOSS, AX_FMY, AX_FMZ, AX_ESTR, AX_WD, AX_WL,
+ AX_MUX, AX_TH0, AX_TH1, AX_TH2) = range(25)
+N_AX = 25
+# AX_MUX: 1 while the RK4 stages of a step are evaluated with mu_update = "step" (see IP_MU_STEP),
+# 2 for an evaluation whose friction is not used (mu = 0), 3 for one of the contacts that just
+# entered the mesh only (MF_NEW; the rest of its results are not used); AX_TH0..2: a copy of st's
+# ST_TH0..2
 
 # ---- statistics st[]
 (ST_EVENTS, ST_STICKTIME, ST_STICKENDS, ST_WSWITCH, ST_NSTEPS, ST_NSTATE, ST_NKIN, ST_NRETRY,
- ST_ALPHA, ST_EV_FLANK, ST_EV_REV, ST_EV_REL, ST_NLOG) = range(13)
-N_ST = 13
+ ST_ALPHA, ST_EV_FLANK, ST_EV_REV, ST_EV_REL, ST_NLOG, ST_TH0, ST_TH1, ST_TH2) = range(16)
+N_ST = 16
+# ST_TH0..2: mu_update = "step": the times of the last three step starts whose mu is kept (MF_MH*)
 # st[N_ST:] is an optional ring log of stick transitions, rows of N_LOGCOL values:
 # t, contact, kind (1 onset, 2 release, 3 onset refused at once, 4 left the mesh/unloaded while
 # stuck), |f| / (mu_s |F|) at that moment, s (position on the path of contact)
@@ -227,7 +244,7 @@ def contact_s(theta1, rp, ip, cs, ci, c):
     return s, umod, int(m) * P - ci[c, CI_SLOT], tau
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True, fastmath=FAST, _nrt=False)
 def _refresh_group(g, y, ip, rp, gtab, ginfo, gsig, gcur, gw):
     """Interpolate a tabulated group's vectors (and their sigma-slopes) at its coordinate sigma,
     the tooth pair's position in its slot (every cell of the group shares it)."""
@@ -263,7 +280,7 @@ def _refresh_group(g, y, ip, rp, gtab, ginfo, gsig, gcur, gw):
             gcur[g, GV_SC, j] = a0 + fr * (gtab[off + 1, GT_SC, j] - a0)
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True, fastmath=FAST, _nrt=False)
 def group_projections(y, ip, rp, gtab, ginfo, gsig, gcur, gw):
     """Project every group vector on phi and v (gw); tabulated groups are interpolated first.
 
@@ -278,7 +295,7 @@ def group_projections(y, ip, rp, gtab, ginfo, gsig, gcur, gw):
         _project(g, y, gcur, gw, n, sdot, par)
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True, fastmath=FAST, _nrt=False)
 def _project(g, y, gcur, gw, n, sdot, par):
     """The projections of group g's vectors on phi and v, and its force sums reset."""
     ov = 1 + n
@@ -309,7 +326,27 @@ def _project(g, y, gcur, gw, n, sdot, par):
         gw[g, col] = 0.0
 
 
-@njit(cache=True, fastmath=FAST)
+#: mu_update = "step": the largest change of |F| or |v_s| from the newest node (relative to it) for
+#: which mu is moved to first order; beyond it the law is evaluated
+MU_STEP_REL = 0.2
+
+
+@njit(cache=True, fastmath=FAST, inline="always")
+def _mu_from_nodes(c, mf, l0, l1, l2, aF, avs):
+    """mu_update = "step": contact c's mu at a stage: the quadratic (Lagrange weights l0..l2) through
+    its three nodes of the part of mu that does not follow the fast load and sliding speed, plus the
+    law's slopes at the newest node times the stage's |F| and |v_s| -- i.e. mu_x + dmu/d|F| (|F| - F_x)
+    + dmu/d|v_s| (|v_s| - v_x) with the x the nodes' quadratics.  The load and the sliding speed follow
+    the fast mesh vibration, the law's other arguments (radius, entrainment speed) are slow.  -1
+    where |F| or |v_s| is off its newest node value by more than MU_STEP_REL of it (the caller then
+    evaluates the law)."""
+    if abs(aF - mf[c, MF_MW0]) > mf[c, MF_MTF] or abs(avs - mf[c, MF_MV0]) > mf[c, MF_MTV]:
+        return -1.0
+    mu = l0 * mf[c, MF_MP0] + l1 * mf[c, MF_MP1] + l2 * mf[c, MF_MP2] + mf[c, MF_MCF] * aF + mf[c, MF_MCV] * avs
+    return mu if mu > 0.0 else 0.0
+
+
+@njit(cache=True, fastmath=FAST, _nrt=False)
 def evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext,
              cw, aux, Aw, idx, gcur, gw, gs):
     """Right-hand side dy = f(t, y) with the discrete mode (mi, mf) frozen; fills cw, aux (in W)."""
@@ -425,6 +462,18 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, s
     # prescribed mu per contact (law 5, the coupled tribo-dynamic iteration): the row of t in the
     # time table, once per evaluation; pfr = 0 exactly at a node time
     pv0 = 0; pnc = 0; pfr = 0.0
+    # mu_update = "step": inside a step, mu from the quadratic through the contact's last three
+    # step-start values (Lagrange weights l0..l2 at t); a contact with fewer evaluates its law
+    # (AX_MUX 2: an evaluation whose friction is not used, only its deflections and energies: mu = 0)
+    mux = aux[AX_MUX] == 1.0 and law != LAW_PRESCRIBED
+    mu_off = aux[AX_MUX] == 2.0
+    only_new = aux[AX_MUX] == 3.0
+    l0 = 0.0; l1 = 0.0; l2 = 0.0
+    if mux:
+        T0 = aux[AX_TH0]; T1 = aux[AX_TH1]; T2 = aux[AX_TH2]
+        l0 = (t - T1) * (t - T2) / ((T0 - T1) * (T0 - T2))
+        l1 = (t - T0) * (t - T2) / ((T1 - T0) * (T1 - T2))
+        l2 = (t - T0) * (t - T1) / ((T2 - T0) * (T2 - T1))
     if law == LAW_PRESCRIBED:
         pv0, pnc, pfr = prescribed_slot(t, fp)
     # sine/fourier TE is the same for every contact of a helix: evaluate it once per half
@@ -446,10 +495,14 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, s
         sF0 = 0.0; sF1 = 0.0; sF2 = 0.0; sf0 = 0.0; sf1 = 0.0; sf2 = 0.0; sf3 = 0.0
         for c in range(ginfo[g, GI_C0], ginfo[g, GI_C1]):
             if mi[c, MI_ACTIVE] == 0:
-                if cw[c, CW_F] != 0.0 or cw[c, CW_F1] != 0.0 or cw[c, CW_K] != 0.0:
+                # out of mesh: its row zeroed and its events off (G = BIG) once; an evaluation in
+                # mesh always sets G0 to a finite value, so G0 != BIG marks a row to clear
+                if cw[c, CW_G0] != BIG:
                     for col in range(N_CW):
                         cw[c, col] = 0.0
-                cw[c, CW_G0] = BIG; cw[c, CW_G1] = BIG; cw[c, CW_G2] = BIG
+                    cw[c, CW_G0] = BIG; cw[c, CW_G1] = BIG; cw[c, CW_G2] = BIG
+                continue
+            if only_new and mf[c, MF_NEW] == 0.0:
                 continue
             # contact position (same arithmetic as contact_s); the tooth pair's phase is shared by
             # the slices of one slot and half (stored one after the other): computed once for them
@@ -465,16 +518,7 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, s
                 pair = int(mflo) * Pslots - slot
             s = umod * pbt - cs[c, CS_WSHIFT]
             b = cs[c, CS_B]
-            if par:
-                a = s
-                rho1 = T1A + s
-                rho2 = T1T2 - rho1
-                r1n = rho1 / cb
-                r2n = rho2 / cb
-                R = r1n * r2n / (r1n + r2n) if (r1n > 0.0 and r2n > 0.0) else 0.0
-            else:
-                a = 0.0
-                R = 0.0
+            a = s if par else 0.0
             if te == 3:
                 e, de = te_value(te, tau, pair, umod, ci[c, CI_HALF], ci[c, CI_SLICE], tec, fpin, fgear, tegrid)
             elif ci[c, CI_HALF] == 0:
@@ -522,7 +566,16 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, s
             vs = nu * (gU0 + a * gU1 + b * (gU2 + b * gU3))
             ve = 0.5 * (gW0 + a * gW1 + b * gW2)
             aF = abs(F)
-            if law == LAW_PRESCRIBED:
+            beta = 0.0; betav = 0.0
+            mu = -1.0
+            if mux and mf[c, MF_MHN] >= 3.0:
+                mu = _mu_from_nodes(c, mf, l0, l1, l2, aF, abs(vs))
+            if mu >= 0.0:  # (mu_update = "step": from the nodes)
+                lam = cw[c, CW_LAM]
+            elif mu_off:
+                mu = 0.0
+                lam = 0.0
+            elif law == LAW_PRESCRIBED:
                 mu = fp[pv0 + c]
                 if pfr != 0.0:
                     mu += pfr * (fp[pv0 + pnc + c] - mu)
@@ -530,11 +583,19 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, s
             elif not par:
                 mu, lam = contact_mu_point(law, aF, cs[c, CS_FRAC], cs[c, CS_XI], gcur[g, GV_SC, 0], gcur[g, GV_SC, 1],
                                            gcur[g, GV_SC, 2], gcur[g, GV_SC, 3], vs, ve, fp)
-            elif law == 2:  # xu: scalar call on the hot path (same function as contact_mu uses)
-                mu = xu_mu_scalar(aF / dl, R, vs, ve, xv0, xe, xl, xc, xb2, xb3, xb4, xb5, xb6, xb8, xcap)
-                lam = 0.0
             else:
-                mu, lam = contact_mu(law, aF / dl, R, vs, ve, fp)
+                # relative radius of curvature at the contact (parallel axes: on the line of action)
+                rho1 = T1A + s
+                rho2 = T1T2 - rho1
+                r1n = rho1 / cb
+                r2n = rho2 / cb
+                R = r1n * r2n / (r1n + r2n) if (r1n > 0.0 and r2n > 0.0) else 0.0
+                if law == 2:  # xu: scalar call on the hot path (same function as contact_mu uses)
+                    mu, beta = xu_mu_beta(aF / dl, R, vs, ve, xv0, xe, xl, xc, xb2, xb3, xb4, xb5, xb6, xb8, xcap)
+                    betav = xb3 - xb2 + 2.0 * beta if beta != 0.0 else 0.0
+                    lam = 0.0
+                else:
+                    mu, lam = contact_mu(law, aF / dl, R, vs, ve, fp)
             # Event functions of this contact in its current mode (G < 0 = event).  G0: flank change
             # (backlash contact / separation); G1: reversal of the sliding speed against the stored
             # direction (slip contacts; with a continuous law such as xu only armed when a stick onset
@@ -585,7 +646,7 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, s
             cw[c, CW_F] = F; cw[c, CW_F1] = f1; cw[c, CW_MU] = mu; cw[c, CW_VS] = vs
             cw[c, CW_DEL] = dlt; cw[c, CW_DDEL] = ddlt; cw[c, CW_K] = k
             cw[c, CW_A] = a; cw[c, CW_B] = b; cw[c, CW_LAM] = lam; cw[c, CW_S] = s
-            cw[c, CW_FE] = Fe; cw[c, CW_PAIR] = pair
+            cw[c, CW_FE] = Fe; cw[c, CW_PAIR] = pair; cw[c, CW_BETA] = beta; cw[c, CW_BETAV] = betav
             # group sums: normal force moments over (1, a, b), friction over (1, a, b, b^2)
             sF0 += F
             sF1 += a * F
@@ -702,7 +763,7 @@ def drive_sample(t, y, ip, rp, dofv):
     return y[ox + X_TS0] + y[ox + X_KS] * rp[RP_TS]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def mesh_energy(cw):
     """Elastic energy of the mesh springs, sum 1/2 k g^2 = sum 1/2 F_e^2 / k (inactive contacts
     have k = 0), and of the bristles of stick_model elastic (1/2 k_t z^2, CW_EB)."""
@@ -714,7 +775,7 @@ def mesh_energy(cw):
     return E
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def output_aggregates(y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, cw, aux, Aw, idx, gcur, gw, gs):
     """Quantities only the outputs need, from the last evaluation in W: friction moments on the
     pinion and gear spins, the mesh force on the gear (x, y, z) and the structure's elastic energy
@@ -769,7 +830,7 @@ def output_aggregates(y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv,
 STICK_RCOND = 1e-10
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def stick_solve(Aw, n):
     """Stick forces of n stuck contacts: the minimum-norm least-squares solution f = A^+ b of
     A f = b, A = Aw[:n, :n] (symmetric positive semi-definite), b and then f the last row of Aw
@@ -889,7 +950,7 @@ def stick_solve(Aw, n):
     return r
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def time_to_kinematic_event(y, alpha, hmax, ip, rp, evph):
     """Time until the next slice entry/exit (a function of theta_ref only), or BIG if beyond hmax.
 
@@ -956,7 +1017,7 @@ def _stick_end(c, t, mi, st, mf, kind, ratio, s):
         _log(st, t, c, kind, ratio, s)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def kinematic_mode_changes(theta_mode, ip, rp, cs, ci, mi):
     """Whether a contact enters or leaves the mesh at theta_mode (the cheap test before
     apply_kinematic_mode, whose 32 arguments cost a reference-count round per call)."""
@@ -1002,7 +1063,7 @@ def apply_kinematic_mode(t, y, theta_mode, ip, rp, cs, ci, fp, ktab, tec, fpin, 
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def switch_kinematic_mode(t, y, theta_mode, ip, rp, cs, ci, tec, fpin, fgear, gtab, ginfo, gsig, mi, mf, gcur, gw, st):
     """The mode change of apply_kinematic_mode: contacts leaving the mesh at theta_mode end their
     stick and drop out; entering ones get their flank and sliding direction from the deflection
@@ -1012,6 +1073,7 @@ def switch_kinematic_mode(t, y, theta_mode, ip, rp, cs, ci, tec, fpin, fgear, gt
     for c in range(nc):
         s, umod, pair, tau = contact_s(theta_mode, rp, ip, cs, ci, c)
         act = 1 if (s >= 0.0 and s <= rp[RP_G_ALPHA]) else 0
+        mf[c, MF_NEW] = 1.0 if (act == 1 and mi[c, MI_ACTIVE] == 0) else 0.0
         if act != mi[c, MI_ACTIVE]:
             if act == 0:
                 _stick_end(c, t, mi, st, mf, LOG_LEFT, 0.0, s)
@@ -1047,7 +1109,7 @@ def switch_kinematic_mode(t, y, theta_mode, ip, rp, cs, ci, tec, fpin, fgear, gt
                 mf[c, MF_SDIR] = 1.0 if v >= 0.0 else -1.0
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def slice_impulse_correction(t, y, act0, cwo, ip, rp, cs, ci, dofv, mi, cw, gcur, dv):
     """slice_events = 'correct': after a kinematic mode switch at (t, y) that the step did not land
     on, the contacts whose in-mesh flag changed get the impulse the switch time misplaced.  A
@@ -1103,7 +1165,7 @@ def slice_impulse_correction(t, y, act0, cwo, ip, rp, cs, ci, dofv, mi, cw, gcur
     return ncorr
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _total_energy(y, ip, dofv, sij, skc, cw):
     """Kinetic + structural + mesh (and bristle) elastic energy at (y, cw)."""
     n = ip[IP_NDOF]
@@ -1116,12 +1178,14 @@ def _total_energy(y, ip, dofv, sij, skc, cw):
     return E + mesh_energy(cw)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _rk4(t, y, h, rk, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs):
     """One classical RK4 step from (t, y) with the slope rk[RK_K1] at the start; the result in
     rk[RK_OUT] (rk: one array for the stages, so that the call stays at <= 30 arguments)."""
     k1 = rk[RK_K1]; yn = rk[RK_OUT]; k2 = rk[2]; k3 = rk[3]; k4 = rk[4]; yt = rk[5]
     n = y.shape[0]
+    if ip[IP_MU_STEP] != 0:
+        aux[AX_MUX] = 1.0
     for i in range(n):
         yt[i] = y[i] + 0.5 * h * k1[i]
     evaluate(t + 0.5 * h, yt, k2, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
@@ -1133,16 +1197,54 @@ def _rk4(t, y, h, rk, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, si
     evaluate(t + h, yt, k4, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
     for i in range(n):
         yn[i] = y[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    aux[AX_MUX] = 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
+def push_mu_history(t, hmin, mi, mf, cw, st, aux):
+    """mu_update = "step": the mu of the evaluation at the step start (t; cw) becomes the newest of
+    each in-mesh contact's three kept values (mf), t the newest node time (st, copied to aux for
+    evaluate); a start less than hmin after the newest node is skipped (the quadratic would
+    extrapolate from too close nodes); a start before it (a state set back) starts afresh."""
+    if t < st[ST_TH0] - hmin:
+        for c in range(mi.shape[0]):
+            mf[c, MF_MHN] = 0.0
+        st[ST_TH1] = t; st[ST_TH2] = t
+    elif t - st[ST_TH0] < hmin:
+        return
+    else:
+        st[ST_TH2] = st[ST_TH1]; st[ST_TH1] = st[ST_TH0]
+    st[ST_TH0] = t
+    aux[AX_TH0] = st[ST_TH0]; aux[AX_TH1] = st[ST_TH1]; aux[AX_TH2] = st[ST_TH2]
+    for c in range(mi.shape[0]):
+        if mi[c, MI_ACTIVE] != 0:
+            mf[c, MF_MH2] = mf[c, MF_MH1]; mf[c, MF_MH1] = mf[c, MF_MH0]; mf[c, MF_MH0] = cw[c, CW_MU]
+            mf[c, MF_MW2] = mf[c, MF_MW1]; mf[c, MF_MW1] = mf[c, MF_MW0]; mf[c, MF_MW0] = abs(cw[c, CW_F])
+            mf[c, MF_MV2] = mf[c, MF_MV1]; mf[c, MF_MV1] = mf[c, MF_MV0]; mf[c, MF_MV0] = abs(cw[c, CW_VS])
+            # slopes of the law at this node from its exponents (mu / |F| beta, mu / |v_s| beta_v),
+            # and the bounds of the first-order move (MU_STEP_REL of the node values)
+            aF0 = mf[c, MF_MW0]; av0 = mf[c, MF_MV0]; mu0 = mf[c, MF_MH0]
+            mf[c, MF_MCF] = mu0 * cw[c, CW_BETA] / aF0 if aF0 > 0.0 else 0.0
+            mf[c, MF_MCV] = mu0 * cw[c, CW_BETAV] / av0 if av0 > 0.0 else 0.0
+            mf[c, MF_MTF] = MU_STEP_REL * aF0
+            mf[c, MF_MTV] = MU_STEP_REL * av0
+            cF = mf[c, MF_MCF]; cV = mf[c, MF_MCV]
+            mf[c, MF_MP0] = mu0 - cF * aF0 - cV * av0
+            mf[c, MF_MP1] = mf[c, MF_MH1] - cF * mf[c, MF_MW1] - cV * mf[c, MF_MV1]
+            mf[c, MF_MP2] = mf[c, MF_MH2] - cF * mf[c, MF_MW2] - cV * mf[c, MF_MV2]
+            mf[c, MF_MHN] = min(mf[c, MF_MHN] + 1.0, 3.0)
+        else:
+            mf[c, MF_MHN] = 0.0
+
+
+@njit(cache=True, _nrt=False)
 def _all_events(cw, G):
     """Copy the event values of the last evaluation (computed in evaluate) into G."""
     for c in range(G.shape[0]):
         G[c, 0] = cw[c, CW_G0]; G[c, 1] = cw[c, CW_G1]; G[c, 2] = cw[c, CW_G2]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _watch_directions(rp, ip, mi, mf, cw):
     """Continuous friction laws: the stored direction follows the sliding speed between steps,
     but only once |v_s| exceeds v_tol -- a crossing that ends a step inside the +-v_tol band
@@ -1159,7 +1261,7 @@ def _watch_directions(rp, ip, mi, mf, cw):
                 mf[c, MF_SDIR] = -1.0
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _earliest(G0, G1):
     """Earliest violated event (G0 >= 0 > G1) by linear interpolation: (fraction, c, kind) or c=-1."""
     best = 2.0
@@ -1322,7 +1424,7 @@ def apply_state_events(t, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, d
     _log_onsets(t, rp, mi, mf, cw, st)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def write_output(row, t, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, cw, aux, Aw, idx, gcur, gw, gs, st):
     """One output row: OUT_NAMES, then position u_j and velocity v_j of every DOF (from the last
     evaluation at (t, y) in W)."""
@@ -1375,7 +1477,7 @@ def write_output(row, t, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, do
         row[N_OUT + n + j] = y[ov + j]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def write_contacts(crow, cw, mi):
     for c in range(cw.shape[0]):
         crow[c, 0] = cw[c, CW_F]
@@ -1398,7 +1500,7 @@ COUT_NAMES = ("F", "f_pinion", "v_s", "mu", "s", "stuck", "lambda", "pair")
 WORK_BURST = 50.0
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def runaway(y, ip, rp, dofv, cw, mi, work, nominal):
     """Runaway check, once per step of ``advance`` (limits.py; a limit of 0 is off): 1 a speed
     beyond its DOF's limit (dofv[DV_VLIM]: the tip speed on the spins), 2 a displacement -- a DOF's
@@ -1428,7 +1530,7 @@ def runaway(y, ip, rp, dofv, cw, mi, work, nominal):
     return 0
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _row_in_true_mode(out, cout, n, t, y, kt, want_contacts, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij,
                       skc, gtab, ginfo, gsig, mi, mf, mi2, mf2, st, st2, ext, cw, aux, Aw, idx, gcur, gw, gs):
     """Output row n (and contact row n if want_contacts) at (t, y) with the slices in mesh at y's angle: W (cw, aux, ...) holds an
@@ -1441,9 +1543,13 @@ def _row_in_true_mode(out, cout, n, t, y, kt, want_contacts, ip, rp, cs, ci, fp,
         if want_contacts:
             write_contacts(cout[n], cw, mi)
         return False
-    mi2[:, :] = mi
-    mf2[:, :] = mf
-    st2[:] = st
+    for c in range(mi.shape[0]):
+        for j in range(mi.shape[1]):
+            mi2[c, j] = mi[c, j]
+        for j in range(mf.shape[1]):
+            mf2[c, j] = mf[c, j]
+    for i in range(N_ST):  # (st2 is a scratch copy of the statistics, without the stick log)
+        st2[i] = st[i]
     e_before = mesh_energy(cw)
     switch_kinematic_mode(t, y, y[0], ip, rp, cs, ci, tec, fpin, fgear, gtab, ginfo, gsig, mi2, mf2, gcur, gw, st2)
     evaluate(t, y, kt, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi2, mf2, ext, cw, aux, Aw, idx, gcur, gw, gs)
@@ -1454,7 +1560,7 @@ def _row_in_true_mode(out, cout, n, t, y, kt, want_contacts, ip, rp, cs, ci, fp,
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _dense_rows(t0, h, y0c, k0c, y1, k1e, yt, kt, t_out_next, dt_out, n_rows, out, cout, want_contacts, ip, rp, cs, ci,
                 fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, mi2, mf2, st, st2, ext, cw,
                 aux, Aw, idx, gcur, gw, gs):
@@ -1478,7 +1584,12 @@ def _dense_rows(t0, h, y0c, k0c, y1, k1e, yt, kt, t_out_next, dt_out, n_rows, ou
         for i in range(y1.shape[0]):
             yt[i] = y0c[i] + a1 * (y1[i] - y0c[i]) + b0 * k0c[i] + b1 * k1e[i]
         tr = t0 + th * h
+        if kinematic_mode_changes(yt[0], ip, rp, cs, ci, mi):
+            # the row is evaluated in the switched mode (_row_in_true_mode); this evaluation in the
+            # step's mode only gives the mesh energy before the switch: friction left out
+            aux[AX_MUX] = 2.0
         evaluate(tr, yt, kt, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
+        aux[AX_MUX] = 0.0
         _row_in_true_mode(out, cout, n_rows, tr, yt, kt, want_contacts, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear,
                           evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, mi2, mf2, st, st2, ext, cw, aux, Aw, idx,
                           gcur, gw, gs)
@@ -1506,11 +1617,13 @@ def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evp
     yt = np.zeros(nstate); yn = np.zeros(nstate); k1n = np.zeros(nstate)
     G0 = np.zeros((nc, 3)); G1 = np.zeros((nc, 3)); Gt = np.zeros((nc, 3))
     act0 = np.zeros(nc, dtype=np.int64); cwo = np.zeros((nc, 4)); dvc = np.zeros(2 * ip[IP_NDOF])
-    mi2 = np.zeros_like(mi); mf2 = np.zeros_like(mf); st2 = np.zeros_like(st)
+    mi2 = np.zeros_like(mi); mf2 = np.zeros_like(mf); st2 = np.zeros(N_ST + N_LOGCOL)
     # steps over slice events also step over the output rows: rows from the step's interpolant
     dense = ip[IP_SLICE_EV] != 0
+    mu_step = ip[IP_MU_STEP] != 0
     y0c = np.zeros(nstate); k0c = np.zeros(nstate)
     cw2, aux2, Aw2, idx2, gcur2, gw2, gs2 = work_arrays(ip, cs, gtab, ginfo)  # the rows' own work arrays
+    aux[AX_TH0] = st[ST_TH0]; aux[AX_TH1] = st[ST_TH1]; aux[AX_TH2] = st[ST_TH2]  # (mu_update = "step")
     n_rows = 0
     n_rows_max = out.shape[0]
     t_tol = rp[RP_T_TOL]
@@ -1566,19 +1679,30 @@ def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evp
             # apply_kinematic_mode, written out (calls of <= 30 arguments, see MODEL_ARRAYS)
             if not have:
                 evaluate(t, y, k1, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
-            e_before = mesh_energy(cw)
+            if mu_step:
+                # the contacts staying in mesh keep the mu of this evaluation (t is the newest
+                # node, weight 1), only the entering ones evaluate the law
+                push_mu_history(t, 0.25 * h_nom, mi, mf, cw, st, aux)
+            # the switch's energy change (W_switch): the mesh energy before it (old mode) minus after it
+            # (new mode); with the correction, the total energy (the state changes too)
+            corr = ip[IP_SLICE_EV] == 1
+            e_before = _total_energy(y, ip, dofv, sij, skc, cw) if corr else mesh_energy(cw)
             if ip[IP_SLICE_EV] != 0:
                 for c in range(nc):
                     act0[c] = mi[c, MI_ACTIVE]
                     cwo[c, 0] = cw[c, CW_F]; cwo[c, 1] = cw[c, CW_F1]; cwo[c, 2] = cw[c, CW_A]; cwo[c, 3] = cw[c, CW_B]
             switch_kinematic_mode(t, y, theta_mode, ip, rp, cs, ci, tec, fpin, fgear, gtab, ginfo, gsig, mi, mf, gcur, gw, st)
-            evaluate(t, y, k1, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
-            st[ST_WSWITCH] += e_before - mesh_energy(cw)
             st[ST_NKIN] += 1.0
-            if ip[IP_SLICE_EV] == 1:
+            if corr:
+                entering = False
+                for c in range(nc):
+                    if mf[c, MF_NEW] != 0.0:
+                        entering = True
+                if entering:
+                    # the correction needs the entering contacts' forces at (t, y): evaluated for them alone
+                    aux[AX_MUX] = 3.0
+                    evaluate(t, y, k1, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
                 if slice_impulse_correction(t, y, act0, cwo, ip, rp, cs, ci, dofv, mi, cw, gcur, dvc) > 0:
-                    # the corrected state, its energy change booked with the switch (W_switch)
-                    e0 = _total_energy(y, ip, dofv, sij, skc, cw)
                     nd = ip[IP_NDOF]
                     iref = ip[IP_IREF]
                     dth = dvc[nd + iref]
@@ -1586,8 +1710,10 @@ def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evp
                     for j in range(nd):
                         y[1 + nd + j] += dvc[j]
                         y[1 + j] += dvc[nd + j] - dofv[DV_RATIO, j] * dth
-                    evaluate(t, y, k1, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
-                    st[ST_WSWITCH] += e0 - _total_energy(y, ip, dofv, sij, skc, cw)
+            aux[AX_MUX] = 1.0 if mu_step else 0.0
+            evaluate(t, y, k1, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
+            st[ST_WSWITCH] += e_before - (_total_energy(y, ip, dofv, sij, skc, cw) if corr else mesh_energy(cw))
+            aux[AX_MUX] = 0.0
             have = True
         if not have:
             evaluate(t, y, k1, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
@@ -1605,6 +1731,8 @@ def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evp
         if dense:
             for i in range(nstate):
                 y0c[i] = y[i]; k0c[i] = k1[i]
+        if mu_step:
+            push_mu_history(t, 0.25 * h_nom, mi, mf, cw, st, aux)
         _rk4(t, y, h, rk, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
         for i in range(nstate):
             yn[i] = rk[RK_OUT, i]

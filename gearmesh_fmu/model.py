@@ -236,6 +236,13 @@ def build_model(p: dict[str, Any]) -> Model:
     ip[K.IP_IREF] = st.iref
     ip[K.IP_MESH] = K.MESH_PARALLEL
     ip[K.IP_SLICE_EV] = {"land": 0, "correct": 1, "step": 2}[p["slice_events"]]
+    # mu_update "step" (kernel.IP_MU_STEP): for the xu law; the laws whose mu does not depend on
+    # the state (none, constant) are the same either way
+    if p["mu_update"] == "step" and p["friction_model"] in ("mixed", "ehl"):
+        raise ParameterError(f"parameter 'mu_update' = 'step' is invalid with friction_model = {p['friction_model']!r}: "
+                             f"expected friction_model 'xu' (the stages move mu along the law's load and sliding-speed "
+                             f"exponents, known for xu), or mu_update 'stage'")
+    ip[K.IP_MU_STEP] = 1 if (p["mu_update"] == "step" and p["friction_model"] == "xu") else 0
 
     rp = np.zeros(K.N_RP)
 

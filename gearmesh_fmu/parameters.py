@@ -374,6 +374,10 @@ PARAMETERS_LIST: list[Parameter] = [
        "Slice entries/exits: land (steps end on them: exact) or correct (steps go over them and the "
        "entering or leaving slice's force impulse over the misplaced part of the step is added)",
        group="solver"),
+    _c("mu_update", "stage", ("stage", "step"),
+       "Friction law evaluation: stage (at every RK4 stage: exact) or step (once per step; the "
+       "stages inside a step take each contact's mu from the quadratic through its last three "
+       "step-start values)", group="solver"),
 ]
 
 PARAMETERS: dict[str, Parameter] = {p.name: p for p in PARAMETERS_LIST}

@@ -132,7 +132,7 @@ class Simulator:
         self.n_out = len(model.out_names)
         self.y = np.zeros(model.ny)
         self.mi = np.zeros((nc, 3), dtype=np.int64)
-        self.mf = np.zeros((nc, 2))
+        self.mf = np.zeros((nc, K.N_MF))
         self.st = np.zeros(K.N_ST + K.N_LOGCOL * STICK_LOG_ROWS)
         self.ext = np.zeros(2)
         self.t = 0.0
@@ -386,14 +386,14 @@ class Simulator:
         nc = self.model.n_contacts
         nst = self.st.size
         ny = self.model.ny
-        n_expected = 1 + ny + 3 * nc + 2 * nc + nst + 2
+        n_expected = 1 + ny + 3 * nc + K.N_MF * nc + nst + 2
         if s.shape != (n_expected,):
             raise ValueError(f"state vector has {s.size} values, expected {n_expected}")
         i = 0
         self.t = float(s[0]); i = 1
         self.y[:] = s[i:i + ny]; i += ny
         self.mi[:] = s[i:i + 3 * nc].reshape(nc, 3).astype(np.int64); i += 3 * nc
-        self.mf[:] = s[i:i + 2 * nc].reshape(nc, 2); i += 2 * nc
+        self.mf[:] = s[i:i + K.N_MF * nc].reshape(nc, K.N_MF); i += K.N_MF * nc
         self.st[:] = s[i:i + nst]; i += nst
         self.ext[:] = s[i:i + 2]
 

@@ -121,7 +121,7 @@ def test_rhs_equals_oracle_at_random_states(case, ov):
         mi = np.zeros((nc, 3), dtype=np.int64)
         mi[:, K.MI_ACTIVE] = active
         mi[:, K.MI_FLANK] = np.where(active, rng.choice([1, 1, 0, -1], nc), 0)
-        mf = np.zeros((nc, 2))
+        mf = np.zeros((nc, K.N_MF))
         mf[:, K.MF_SDIR] = rng.choice([-1.0, 1.0], nc)
         dy = np.zeros(m.ny)
         W = m.W()
@@ -192,8 +192,9 @@ RUNS = [
     # the digital speed controller (samples every 1 ms, torque held; both stop at the samples) on the
     # motor rotor and its coupling: measured 5.9e-5 (F_mesh), the same case with the continuous PI
     # 4.9e-5 (the kernel's error on this 9-DOF case, not the sampling)
-    ("sampled_drive_rotor", "reference_run", dict(w_start=100.0, w_end=105.0, t_ramp_end=2e-3), 2e-3,
-     3e-4, 3e-4),
+    # (the exact law at every stage: mu_update "step", the reference run's setting, in test_mu_update.py)
+    ("sampled_drive_rotor", "reference_run", dict(w_start=100.0, w_end=105.0, t_ramp_end=2e-3, mu_update="stage"),
+     2e-3, 3e-4, 3e-4),
     ("backlash_separation", "herringbone_marine", dict(T_drive=50.0, w_pinion_start=600.0, start_static=False), 2e-3, 3e-3,
      1e-2),
 ]

@@ -27,8 +27,8 @@ def test_reference_run_at_12_steps_per_period_matches_landing_at_half_the_step()
     """The accuracy target: RMS mesh force of the last 0.1 s within 0.05 % of the landing
     integrator at half its default step (steps_per_period 40), the same stick events, the energy
     balance within 1e-6 of the input work, in under half the steps of the default."""
-    s_ref, ref = _reference_run(steps_per_period=40.0, slice_events="land")
-    s_def, _ = _reference_run(slice_events="land")
+    s_ref, ref = _reference_run(steps_per_period=40.0, slice_events="land", mu_update="stage")
+    s_def, _ = _reference_run(slice_events="land", mu_update="stage")
     s_cor, cor = _reference_run(steps_per_period=12.0, slice_events="correct")
     win = ref["t"] >= 0.9
     rms = lambda r: float(np.sqrt(np.mean(r["F_mesh"][win] ** 2)))  # noqa: E731
