@@ -111,7 +111,7 @@ def _add_aot_kernel(src: str, dst: str) -> None:
     if not os.path.isfile(os.path.join(src, meta)) or os.path.isfile(os.path.join(dst, meta)):
         return
     for name in os.listdir(src):
-        if name.startswith("_kernel_aot.") and name.endswith((".so", ".pyd")):
+        if name.startswith(("_kernel_aot.", "_kernel_aot_v3.")) and name.endswith((".so", ".pyd")):
             tmp = os.path.join(dst, f".{name}.{os.getpid()}")
             shutil.copy2(os.path.join(src, name), tmp)
             os.replace(tmp, os.path.join(dst, name))

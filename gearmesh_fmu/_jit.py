@@ -42,6 +42,7 @@ PACKAGE_DIR = os.path.dirname(os.path.abspath(__file__))
 REGISTRY: list["Compiled"] = []
 _numba_ready = False
 _aot: dict | None = None  # key -> [(function, argument descriptors)], once loaded
+_aot_module: str | None = None  # which module it came from (aot_module)
 
 
 def package_hash(pkg_dir: str = PACKAGE_DIR) -> str:
@@ -59,9 +60,29 @@ def package_hash(pkg_dir: str = PACKAGE_DIR) -> str:
     return h.hexdigest()[:16]
 
 
-#: the ahead-of-time module and its table (gearmesh_fmu.aot writes them next to the sources)
+#: the ahead-of-time module and its table (gearmesh_fmu.aot writes them next to the sources); the
+#: module is for any x86-64 CPU, AOT_MODULE_V3 the same functions for x86-64-v3 (AVX2, FMA, BMI,
+#: ...: most x86 CPUs since 2013-2015), used where the CPU has those features
 AOT_MODULE = "_kernel_aot"
+AOT_MODULE_V3 = "_kernel_aot_v3"
 AOT_META = "_kernel_aot.json"
+#: the CPU flags (as Linux names them in /proc/cpuinfo) that x86-64-v3 code needs
+V3_FLAGS = frozenset({"avx", "avx2", "bmi1", "bmi2", "f16c", "fma", "abm", "movbe", "xsave"})
+
+
+def host_has_v3() -> bool:
+    """Does this CPU run x86-64-v3 code?  (Linux: its /proc/cpuinfo flags; elsewhere: no.)
+    GEARMESH_AOT_GENERIC=1 answers no."""
+    if os.environ.get("GEARMESH_AOT_GENERIC", "") not in ("", "0"):
+        return False
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("flags"):
+                    return V3_FLAGS <= set(line.split(":", 1)[1].split())
+    except OSError:
+        pass
+    return False
 
 
 def hash_int(h: str) -> int:
@@ -109,9 +130,18 @@ def _load_aot() -> dict:
         meta = current_table()
         if meta is None:
             return _aot
-        from . import _kernel_aot as mod  # noqa: PLC0415 - optional, built by gearmesh_fmu.aot
+        mod = None
+        if host_has_v3():
+            try:
+                from . import _kernel_aot_v3 as mod  # noqa: PLC0415 - optional, built by gearmesh_fmu.aot
+            except ImportError:
+                mod = None
+        if mod is None:
+            from . import _kernel_aot as mod  # noqa: PLC0415 - optional, built by gearmesh_fmu.aot
         if mod.source_hash() != hash_int(meta["source_hash"]):
             return _aot
+        global _aot_module
+        _aot_module = mod.__name__.rsplit(".", 1)[-1]
         table = {}
         for key, variants in meta["exports"].items():
             table[key] = [(getattr(mod, name), [tuple(d) if isinstance(d, list) else d for d in desc])
@@ -125,6 +155,11 @@ def _load_aot() -> dict:
 def aot_active() -> bool:
     """True when the ahead-of-time module of these sources is loaded."""
     return bool(_load_aot())
+
+
+def aot_module() -> str | None:
+    """The name of the ahead-of-time module in use (AOT_MODULE or AOT_MODULE_V3), or None."""
+    return _aot_module if _load_aot() else None
 
 
 def _matches(args, desc) -> bool:

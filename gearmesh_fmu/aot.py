@@ -5,8 +5,10 @@ without importing numba at all (docs/performance.md, "First run").
 What is compiled: every ``@njit`` function that Python calls in the representative work of
 :func:`_workloads` (the GearMesh and GearMeshCompliant FMUs' calls, a library run with rows and
 contact rows), with exactly the argument types seen there (numba's own type inference gives the
-return types).  The code is for a generic x86-64 CPU (SSE2), so an FMU carrying it runs on any
-x86-64 Linux machine with the same Python.  The module records the hash of the sources it was
+return types).  Two modules of the same functions: ``_kernel_aot`` for a generic x86-64 CPU (SSE2),
+so that an FMU carrying it runs on any x86-64 Linux machine with the same Python, and
+``_kernel_aot_v3`` for x86-64-v3 (AVX2, FMA: 6 % faster on the reference run here), loaded where
+the CPU has its features (``_jit.host_has_v3``).  The modules record the hash of the sources they were
 compiled from; ``_jit`` uses it only when that hash is the package's, and only for calls whose
 arguments have the compiled types -- anything else goes through numba's just-in-time compiler.
 
@@ -27,6 +29,8 @@ from . import _jit
 
 META = _jit.AOT_META
 MODULE = _jit.AOT_MODULE
+#: the modules built: (name, LLVM target CPU; '' = generic)
+TARGETS = ((_jit.AOT_MODULE, ""), (_jit.AOT_MODULE_V3, "x86-64-v3"))
 
 
 def _workloads() -> None:
@@ -104,11 +108,9 @@ def build(out_dir: str | Path = _jit.PACKAGE_DIR, verbose: bool = True) -> Path:
     t1 = time.perf_counter()
     out_dir = Path(out_dir)
     src_hash = _jit.package_hash()
-    cc = CC(MODULE)
-    cc.output_dir = str(out_dir)
-    cc.verbose = False
     exports: dict[str, list] = {}
     skipped = []
+    to_export = []  # (name, signature, forwarder)
     for c in _jit.REGISTRY:
         if not c.python_calls or c._disp is None:
             continue
@@ -124,16 +126,23 @@ def build(out_dir: str | Path = _jit.PACKAGE_DIR, verbose: bool = True) -> Path:
                 skipped.append(f"{c.key}{sig}")
                 continue
             name = f"{c.key.replace('.', '__')}__{i}"
-            cc.export(name, sig)(_forwarder(c._disp, len(sig.args)))
+            to_export.append((name, sig, _forwarder(c._disp, len(sig.args))))
             exports.setdefault(c.key, []).append([name, desc])
     ns: dict = {}
     exec(f"def source_hash():\n    return {_jit.hash_int(src_hash)}\n", ns)  # noqa: S102
-    cc.export("source_hash", types.int64())(ns["source_hash"])
-    # the module and its table replace the old pair only together: the table is written last
+    # the modules and their table replace the old ones only together: the table is written last
     meta = out_dir / META
     if meta.exists():
         meta.unlink()
-    cc.compile()
+    for module, cpu in TARGETS:
+        cc = CC(module)
+        cc.target_cpu = cpu
+        cc.output_dir = str(out_dir)
+        cc.verbose = False
+        for name, sig, fn in to_export:
+            cc.export(name, sig)(fn)
+        cc.export("source_hash", types.int64())(ns["source_hash"])
+        cc.compile()
     t2 = time.perf_counter()
     meta.write_text(json.dumps({"source_hash": src_hash, "exports": exports, "skipped": skipped,
                                 "python": sys.version.split()[0],

@@ -120,12 +120,28 @@ def test_module_of_other_sources_is_not_used(aot_built, tmp_path):
         assert out == [str(not edit)], (edit, out)
 
 
+def test_the_x86_64_v3_module_runs_where_the_cpu_has_its_features(aot_built, tmp_path):
+    """Two modules of the same functions: the generic one and the x86-64-v3 one (AVX2, FMA), loaded
+    where /proc/cpuinfo lists the features (else, and with GEARMESH_AOT_GENERIC=1, the generic one);
+    the same run to 1e-10 of each signal's largest value (FMA contracts a*b+c: the last digits)."""
+    code = RUN.replace("print(_jit.aot_active(), \"numba\" in sys.modules)", "print(_jit.aot_module())")
+    assert any(PKG.glob(f"{_jit.AOT_MODULE_V3}.*.so")) and any(PKG.glob(f"{_jit.AOT_MODULE}.*.so"))
+    (chosen,) = _child(code, str(tmp_path / "host.npz"))
+    assert chosen == (_jit.AOT_MODULE_V3 if _jit.host_has_v3() else _jit.AOT_MODULE)
+    (generic,) = _child(code, str(tmp_path / "generic.npz"), env={"GEARMESH_AOT_GENERIC": "1"})
+    assert generic == _jit.AOT_MODULE
+    a, g = np.load(tmp_path / "host.npz"), np.load(tmp_path / "generic.npz")
+    for k in ("F_mesh", "w_pinion", "mu_mean", "W_friction", "dte"):
+        assert np.max(np.abs(a[k] - g[k])) <= 1e-10 * (np.max(np.abs(g[k])) or 1.0), k
+
+
 def test_kernel_fmus_carry_the_module_and_run_without_numba(aot_built):
     _, paths, _ = aot_built
     with zipfile.ZipFile(paths["GearMesh"]) as z:
         names = z.namelist()
         meta = json.loads(z.read("resources/gearmesh_fmu/_kernel_aot.json"))
     assert any(n.startswith("resources/gearmesh_fmu/_kernel_aot.") and n.endswith(".so") for n in names)
+    assert any(n.startswith("resources/gearmesh_fmu/_kernel_aot_v3.") and n.endswith(".so") for n in names)
     assert meta["source_hash"] == _jit.package_hash(str(PKG))
     assert {"kernel.advance", "kernel.evaluate", "kernel.write_output"} <= set(meta["exports"])
     with zipfile.ZipFile(paths["Motor"]) as z:  # no kernel there
