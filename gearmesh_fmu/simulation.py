@@ -139,6 +139,7 @@ class Simulator:
         self._row = np.zeros((1, self.n_out))
         self._crow = np.zeros((1, nc, K.N_COUT))
         self._detail = None
+        self._ev = None  # (dy, work arrays, output row) of _evaluate / outputs, made on first use
 
     # ----------------------------------------------------------------- set-up
     def _call(self, t_stop, out, cout, t_out_next, dt_out, want_contacts):
@@ -147,13 +148,21 @@ class Simulator:
                          t_out_next, dt_out, want_contacts)
 
     def _evaluate(self):
-        """Evaluate the right-hand side at the current state and mode; returns (dy, cw, aux)."""
-        dy = np.zeros(self.model.ny)
-        W = self.model.W()
+        """Evaluate the right-hand side at the current state and mode; returns (dy, cw, aux) (copies)."""
+        dy, W = self._evaluate_in_place()
+        return dy.copy(), W[0].copy(), W[1].copy()
+
+    def _evaluate_in_place(self):
+        """The evaluation of _evaluate into the simulator's own arrays (dy, work arrays), kept for the
+        next call: the compiled functions check arrays they have just seen in a fraction of the
+        time (~15 us per call for new ones), which is most of what outputs() costs an FMU step."""
+        if self._ev is None:
+            self._ev = (np.zeros(self.model.ny), self.model.W(), np.zeros(self.n_out))
+        dy, W, _ = self._ev
         K.evaluate(self.t, self.y, dy, *self.M, self.mi, self.mf, self.ext, *W)
         K.output_aggregates(self.y, *self.M, *W)
         self._W = W
-        return dy, W[0], W[1]
+        return dy, W
 
     def _set_modes(self, direction: float):
         """Kinematic mode at the current angle (a hair ahead in the direction of motion), flanks from
@@ -345,8 +354,8 @@ class Simulator:
         self._inputs = True
 
     def outputs(self) -> dict[str, float]:
-        dy, cw, aux = self._evaluate()
-        row = np.zeros(self.n_out)
+        self._evaluate_in_place()
+        row = self._ev[2]
         K.write_output(row, self.t, self.y, *self.M, *self._W, self.st)
         d = dict(zip(self.model.out_names, row.tolist()))
         # the speed of the drive DOFs (the input inertia -- a motor rotor -- if there is one, else
