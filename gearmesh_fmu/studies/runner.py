@@ -308,8 +308,12 @@ def _worker_init():
 
 
 def _end_pool(ex) -> None:
-    """Stop a process pool now: cancel the queued points and end the running workers."""
-    procs = list((getattr(ex, "_processes", None) or {}).values())  # private, but the only handle
+    """Stop a process pool now: cancel the queued points and end the running workers, then wait
+    for the pool's manager thread: left running, it closes its wake-up pipe while the interpreter's
+    exit hook of concurrent.futures writes to it (unlocked in Python 3.11), which printed an
+    "Exception ignored" traceback after a Ctrl-C now and then."""
+    procs = list((getattr(ex, "_processes", None) or {}).values())  # private, but the only handles
+    manager = getattr(ex, "_executor_manager_thread", None)
     ex.shutdown(wait=False, cancel_futures=True)
     for p in procs:
         try:
@@ -321,6 +325,8 @@ def _end_pool(ex) -> None:
             p.join(timeout=5)
         except Exception:  # noqa: BLE001
             pass
+    if manager is not None:
+        manager.join(timeout=10)
 
 
 def _scalars(d: Any, prefix: str = "") -> dict:
