@@ -7,7 +7,7 @@ What is compiled: every ``@njit`` function that Python calls in the representati
 contact rows), with exactly the argument types seen there (numba's own type inference gives the
 return types).  Two modules of the same functions: ``_kernel_aot`` for a generic x86-64 CPU (SSE2),
 so that an FMU carrying it runs on any x86-64 Linux machine with the same Python, and
-``_kernel_aot_v3`` for x86-64-v3 (AVX2, FMA: 6 % faster on the reference run here), loaded where
+``_kernel_aot_v3`` for x86-64-v3 (AVX2, FMA: 8 % faster on the reference run here), loaded where
 the CPU has its features (``_jit.host_has_v3``).  The modules record the hash of the sources they were
 compiled from; ``_jit`` uses it only when that hash is the package's, and only for calls whose
 arguments have the compiled types -- anything else goes through numba's just-in-time compiler.

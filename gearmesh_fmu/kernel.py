@@ -77,7 +77,8 @@ def n_state(n_dof: int) -> int:
  IP_NDOF, IP_IREF, IP_MESH, IP_SLICE_EV, IP_MU_STEP) = range(16)
 N_IP = 16
 # IP_MU_STEP: 1 = the friction law is evaluated once per step (mu_update = "step"): the RK4 stages
-# inside a step take each contact's mu from the quadratic through its last three step-start values
+# inside a step take each contact's mu from its last three step-start values, moved along the law's
+# load and sliding-speed slopes (_mu_from_nodes)
 # IP_SLICE_EV: 0 steps land on slice entries/exits; 1 they step over them and the impulse of the
 # entering/leaving slice over the part of the step it was missed or wrongly applied is added
 # (advance, slice_impulse_correction)
@@ -117,14 +118,13 @@ CI_HALF, CI_SLOT, CI_SLICE, CI_GROUP = range(4)
 N_CI = 4
 MI_ACTIVE, MI_FLANK, MI_STUCK = 0, 1, 2
 (MF_SDIR, MF_T0, MF_MH0, MF_MH1, MF_MH2, MF_MW0, MF_MW1, MF_MW2, MF_MV0, MF_MV1, MF_MV2, MF_MP0, MF_MP1,
- MF_MP2, MF_MCF, MF_MCV, MF_MTF, MF_MTV, MF_MHN, MF_NEW) = range(20)
-N_MF = 20
+ MF_MP2, MF_MCF, MF_MCV, MF_MHN, MF_NEW) = range(18)
+N_MF = 18
 # MF_NEW: 1 for a contact that entered the mesh at the last kinematic mode switch (AX_MUX 3)
 # mu_update = "step" (push_mu_history): MF_MH0..2 the contact's mu at the last three step starts
 # (st ST_TH0..2), MF_MW0..2 its |F| there, MF_MV0..2 its |v_s|; the law's slopes at the newest node,
 # d mu / d|F| (MF_MCF) and d mu / d|v_s| (MF_MCV); MF_MP0..2 = mu - MCF |F| - MCV |v_s| at the three
-# nodes (the part of mu not following the fast load and sliding speed); the bounds of the first-order
-# move, MU_STEP_REL of |F| and |v_s| at the newest node (MF_MTF, MF_MTV); MF_MHN how many nodes are
+# nodes (the part of mu not following the fast load and sliding speed); MF_MHN how many nodes are
 # from the contact's current stay in mesh
 
 # ---- group vectors (rows of gtab / gcur; see topology.py) and group info
@@ -148,17 +148,20 @@ N_OD = 8
 # ---- per-contact work columns
 (CW_F, CW_F1, CW_MU, CW_VS, CW_DEL, CW_DDEL, CW_K, CW_A, CW_B, CW_LAM, CW_S, CW_FE,
  CW_G, CW_PAIR, CW_G0, CW_G1, CW_G2, CW_EB, CW_BETA, CW_BETAV) = range(20)
-N_CW = 20  # CW_BETA, CW_BETAV: d ln mu / d ln |F|, d ln mu / d ln |v_s| of the law here (xu; else 0)  # CW_EB: the bristle's elastic energy k_t z^2 / 2 (stick_model elastic, in its elastic mode)
+N_CW = 20
+# CW_EB: the bristle's elastic energy k_t z^2 / 2 (stick_model elastic, in its elastic mode);
+# CW_BETA, CW_BETAV: d ln mu / d ln |F|, d ln mu / d ln |v_s| of the law here (xu; else 0)
 
 # ---- aggregated quantities aux[]
 (AX_S, AX_SF, AX_M1, AX_M2, AX_FMX, AX_PF, AX_PDM, AX_PEX, AX_MUM, AX_LAMM, AX_NC, AX_NST,
  AX_TD, AX_TL, AX_EMESH, AX_PLOSS, AX_FMY, AX_FMZ, AX_ESTR, AX_WD, AX_WL,
  AX_MUX, AX_TH0, AX_TH1, AX_TH2) = range(25)
 N_AX = 25
-# AX_MUX: 1 while the RK4 stages of a step are evaluated with mu_update = "step" (see IP_MU_STEP),
-# 2 for an evaluation whose friction is not used (mu = 0), 3 for one of the contacts that just
-# entered the mesh only (MF_NEW; the rest of its results are not used); AX_TH0..2: a copy of st's
-# ST_TH0..2
+# AX_MUX: how the next evaluations take mu -- MUX_LAW the law (default), MUX_NODES from the nodes
+# (the RK4 stages with mu_update = "step", see IP_MU_STEP), MUX_OFF not at all (mu = 0: an
+# evaluation whose friction is not used), MUX_NEW only for the contacts that just entered the mesh
+# (MF_NEW; the rest of that evaluation is not used); AX_TH0..2: a copy of st's ST_TH0..2
+MUX_LAW, MUX_NODES, MUX_OFF, MUX_NEW = 0.0, 1.0, 2.0, 3.0
 
 # ---- statistics st[]
 (ST_EVENTS, ST_STICKTIME, ST_STICKENDS, ST_WSWITCH, ST_NSTEPS, ST_NSTATE, ST_NKIN, ST_NRETRY,
@@ -340,7 +343,9 @@ def _mu_from_nodes(c, mf, l0, l1, l2, aF, avs):
     the fast mesh vibration, the law's other arguments (radius, entrainment speed) are slow.  -1
     where |F| or |v_s| is off its newest node value by more than MU_STEP_REL of it (the caller then
     evaluates the law)."""
-    if abs(aF - mf[c, MF_MW0]) > mf[c, MF_MTF] or abs(avs - mf[c, MF_MV0]) > mf[c, MF_MTV]:
+    F0 = mf[c, MF_MW0]
+    v0 = mf[c, MF_MV0]
+    if abs(aF - F0) > MU_STEP_REL * F0 or abs(avs - v0) > MU_STEP_REL * v0:
         return -1.0
     mu = l0 * mf[c, MF_MP0] + l1 * mf[c, MF_MP1] + l2 * mf[c, MF_MP2] + mf[c, MF_MCF] * aF + mf[c, MF_MCV] * avs
     return mu if mu > 0.0 else 0.0
@@ -464,13 +469,14 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, s
     pv0 = 0; pnc = 0; pfr = 0.0
     # mu_update = "step": inside a step, mu from the quadratic through the contact's last three
     # step-start values (Lagrange weights l0..l2 at t); a contact with fewer evaluates its law
-    # (AX_MUX 2: an evaluation whose friction is not used, only its deflections and energies: mu = 0)
-    mux = aux[AX_MUX] == 1.0 and law != LAW_PRESCRIBED
-    mu_off = aux[AX_MUX] == 2.0
-    only_new = aux[AX_MUX] == 3.0
+    # (the node times are distinct whenever a contact has three nodes: push_mu_history)
+    mux = aux[AX_MUX] == MUX_NODES and law != LAW_PRESCRIBED
+    mu_off = aux[AX_MUX] == MUX_OFF
+    only_new = aux[AX_MUX] == MUX_NEW
     l0 = 0.0; l1 = 0.0; l2 = 0.0
+    T0 = aux[AX_TH0]; T1 = aux[AX_TH1]; T2 = aux[AX_TH2]
+    mux = mux and T0 > T1 > T2
     if mux:
-        T0 = aux[AX_TH0]; T1 = aux[AX_TH1]; T2 = aux[AX_TH2]
         l0 = (t - T1) * (t - T2) / ((T0 - T1) * (T0 - T2))
         l1 = (t - T0) * (t - T2) / ((T1 - T0) * (T1 - T2))
         l2 = (t - T0) * (t - T1) / ((T2 - T0) * (T2 - T1))
@@ -1185,7 +1191,7 @@ def _rk4(t, y, h, rk, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, si
     k1 = rk[RK_K1]; yn = rk[RK_OUT]; k2 = rk[2]; k3 = rk[3]; k4 = rk[4]; yt = rk[5]
     n = y.shape[0]
     if ip[IP_MU_STEP] != 0:
-        aux[AX_MUX] = 1.0
+        aux[AX_MUX] = MUX_NODES
     for i in range(n):
         yt[i] = y[i] + 0.5 * h * k1[i]
     evaluate(t + 0.5 * h, yt, k2, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
@@ -1197,7 +1203,7 @@ def _rk4(t, y, h, rk, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, si
     evaluate(t + h, yt, k4, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
     for i in range(n):
         yn[i] = y[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-    aux[AX_MUX] = 0.0
+    aux[AX_MUX] = MUX_LAW
 
 
 @njit(cache=True, _nrt=False)
@@ -1221,13 +1227,10 @@ def push_mu_history(t, hmin, mi, mf, cw, st, aux):
             mf[c, MF_MH2] = mf[c, MF_MH1]; mf[c, MF_MH1] = mf[c, MF_MH0]; mf[c, MF_MH0] = cw[c, CW_MU]
             mf[c, MF_MW2] = mf[c, MF_MW1]; mf[c, MF_MW1] = mf[c, MF_MW0]; mf[c, MF_MW0] = abs(cw[c, CW_F])
             mf[c, MF_MV2] = mf[c, MF_MV1]; mf[c, MF_MV1] = mf[c, MF_MV0]; mf[c, MF_MV0] = abs(cw[c, CW_VS])
-            # slopes of the law at this node from its exponents (mu / |F| beta, mu / |v_s| beta_v),
-            # and the bounds of the first-order move (MU_STEP_REL of the node values)
+            # slopes of the law at this node from its exponents (mu / |F| beta, mu / |v_s| beta_v)
             aF0 = mf[c, MF_MW0]; av0 = mf[c, MF_MV0]; mu0 = mf[c, MF_MH0]
             mf[c, MF_MCF] = mu0 * cw[c, CW_BETA] / aF0 if aF0 > 0.0 else 0.0
             mf[c, MF_MCV] = mu0 * cw[c, CW_BETAV] / av0 if av0 > 0.0 else 0.0
-            mf[c, MF_MTF] = MU_STEP_REL * aF0
-            mf[c, MF_MTV] = MU_STEP_REL * av0
             cF = mf[c, MF_MCF]; cV = mf[c, MF_MCV]
             mf[c, MF_MP0] = mu0 - cF * aF0 - cV * av0
             mf[c, MF_MP1] = mf[c, MF_MH1] - cF * mf[c, MF_MW1] - cV * mf[c, MF_MV1]
@@ -1587,9 +1590,9 @@ def _dense_rows(t0, h, y0c, k0c, y1, k1e, yt, kt, t_out_next, dt_out, n_rows, ou
         if kinematic_mode_changes(yt[0], ip, rp, cs, ci, mi):
             # the row is evaluated in the switched mode (_row_in_true_mode); this evaluation in the
             # step's mode only gives the mesh energy before the switch: friction left out
-            aux[AX_MUX] = 2.0
+            aux[AX_MUX] = MUX_OFF
         evaluate(tr, yt, kt, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
-        aux[AX_MUX] = 0.0
+        aux[AX_MUX] = MUX_LAW
         _row_in_true_mode(out, cout, n_rows, tr, yt, kt, want_contacts, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear,
                           evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, mi2, mf2, st, st2, ext, cw, aux, Aw, idx,
                           gcur, gw, gs)
@@ -1698,9 +1701,10 @@ def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evp
                 for c in range(nc):
                     if mf[c, MF_NEW] != 0.0:
                         entering = True
+                        break
                 if entering:
                     # the correction needs the entering contacts' forces at (t, y): evaluated for them alone
-                    aux[AX_MUX] = 3.0
+                    aux[AX_MUX] = MUX_NEW
                     evaluate(t, y, k1, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
                 if slice_impulse_correction(t, y, act0, cwo, ip, rp, cs, ci, dofv, mi, cw, gcur, dvc) > 0:
                     nd = ip[IP_NDOF]
@@ -1710,10 +1714,10 @@ def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evp
                     for j in range(nd):
                         y[1 + nd + j] += dvc[j]
                         y[1 + j] += dvc[nd + j] - dofv[DV_RATIO, j] * dth
-            aux[AX_MUX] = 1.0 if mu_step else 0.0
+            aux[AX_MUX] = MUX_NODES if mu_step else MUX_LAW
             evaluate(t, y, k1, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
             st[ST_WSWITCH] += e_before - (_total_energy(y, ip, dofv, sij, skc, cw) if corr else mesh_energy(cw))
-            aux[AX_MUX] = 0.0
+            aux[AX_MUX] = MUX_LAW
             have = True
         if not have:
             evaluate(t, y, k1, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
