@@ -143,6 +143,9 @@ class GearMesh(_common.GuardedSlave):
                             kind=kind)
         for name, unit, desc in CALCULATED:
             self.add_calculated(name, unit, desc, getter=self._calc_getter(name))
+        # value reference -> library name of the Real outputs, for get_real's one-pass read
+        lib_of = {name: lib for lib, name, _, _, kind in OUTPUTS if kind == "real"}
+        self._real_out = {vr: lib_of[v.name] for vr, v in self.vars.items() if v.name in lib_of}
         self._sim = None
         self._resolved = None
         self._init_inputs = None
@@ -195,6 +198,30 @@ class GearMesh(_common.GuardedSlave):
                 self.log_error(f"reading {lib!r} failed: {type(e).__name__}: {e}")
                 return 0 if kind == "int" else math.nan
         return get
+
+    def get_real(self, vrs):
+        """Real outputs in one pass (the getters' logic for the whole list: the outputs evaluated at
+        most once, the speeds straight from the state); any other variable in the list: pythonfmu's
+        per-variable getters."""
+        try:
+            libs = [self._real_out[vr] for vr in vrs]
+        except KeyError:
+            return super().get_real(vrs)
+        try:
+            if self._dirty:
+                fast = self._fast
+                if all(lib in fast for lib in libs):
+                    y = self._sim.y
+                    return [float(y[fast[lib]]) for lib in libs]
+                self._out = self._sim.outputs()
+                self._dirty = False
+            else:
+                self._refresh_initial()
+            out = self._out
+            return [float(out.get(lib, 0)) for lib in libs]
+        except Exception as e:  # noqa: BLE001
+            self.log_error(f"reading {', '.join(libs)!r} failed: {type(e).__name__}: {e}")
+            return [math.nan] * len(libs)
 
     @staticmethod
     def _calc_getter(name):

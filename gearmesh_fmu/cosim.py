@@ -150,6 +150,7 @@ class _Slave:
         self.instantiated = False
         self.initialized = False
         self.fatal = False
+        self._raw = None  # the stepping loop's ctypes functions (bind_calls)
         self.md = read_model_description(self.path)
         if self.md.coSimulation is None:
             raise FMUError(name, "load", None, None, detail=f"{self.path} is not a co-simulation FMU")
@@ -212,8 +213,60 @@ class _Slave:
         raise ValueError(f"{self.name}.{v.name}: {value!r} is not one of the codes in "
                          f"{v.description!r}")
 
+    # ---- the stepping loop's calls: fmpy's ctypes functions called directly, with buffers kept
+    # per value-reference list (fmpy's getReal/setReal build both arrays and its _call wrapper
+    # looks up and checks each call: about 1.5 us of the 2-3 us a call into a Python FMU costs
+    # here); the status is checked as fmpy does.  fmpy's wrappers when FMI calls are logged.
+    def bind_calls(self) -> None:
+        from fmpy.fmi2 import fmi2Real, fmi2ValueReference
+        fns = getattr(self.fmu, "_functions", None)
+        names = ("fmi2GetReal", "fmi2SetReal", "fmi2DoStep")
+        if self.fmu.fmiCallLogger is not None or not isinstance(fns, dict) or any(n not in fns for n in names):
+            self._raw = None
+            return
+        self._raw = tuple(fns[n] for n in names)
+        self._types = (fmi2ValueReference, fmi2Real)
+        self._gbuf: dict[tuple[int, ...], tuple] = {}
+        self._sbuf: dict[int, tuple] = {}
+
+    def _failed(self, function: str, status: int, t: float | None):
+        if status >= 4:
+            self.fatal = True
+        raise FMUError(self.name, function, t, status, self.master.errors(self.name))
+
     def get_reals(self, vrs: list[int], t: float | None = None) -> list[float]:
-        return self.call("getReal", vrs, t=t)
+        if self._raw is None:
+            return self.call("getReal", vrs, t=t)
+        key = tuple(vrs)
+        b = self._gbuf.get(key)
+        if b is None:
+            VR, R = self._types
+            b = self._gbuf[key] = ((VR * len(key))(*key), (R * len(key))(), len(key))
+        status = self._raw[0](self.fmu.component, b[0], b[2], b[1])
+        if status > 1:
+            self._failed("fmi2GetReal", status, t)
+        return b[1][:]
+
+    def set_real(self, vr: int, value: float, t: float | None = None) -> None:
+        if self._raw is None:
+            self.call("setReal", [vr], [value], t=t)
+            return
+        b = self._sbuf.get(vr)
+        if b is None:
+            VR, R = self._types
+            b = self._sbuf[vr] = ((VR * 1)(vr), (R * 1)())
+        b[1][0] = value
+        status = self._raw[1](self.fmu.component, b[0], 1, b[1])
+        if status > 1:
+            self._failed("fmi2SetReal", status, t)
+
+    def do_step(self, t: float, h: float) -> None:
+        if self._raw is None:
+            self.call("doStep", t, h, t=t)
+            return
+        status = self._raw[2](self.fmu.component, t, h, 1)  # noSetFMUStatePriorToCurrentPoint: true
+        if status > 1:
+            self._failed("fmi2DoStep", status, t)
 
     def shutdown(self) -> None:
         if self.fmu is not None and self.instantiated:
@@ -436,7 +489,7 @@ class CoSimulation:
                 key = (dst.name, dvr)
                 if last_set.get(key) == val:  # setting an input to its value is a no-op (FMI)
                     return
-                dst.call("setReal", [dvr], [val], t=tt)
+                dst.set_real(dvr, val, tt)
                 last_set[key] = val
                 changed.add(dst.name)  # a direct-feedthrough output of dst may change
                 forget(dst.name, dvr if use_deps[0] else None)
@@ -457,7 +510,7 @@ class CoSimulation:
             for f, (vrs, ks, types) in rec_groups.items():
                 sel = [i for i, x in enumerate(types) if x == "Real"]
                 if sel:
-                    rec_real.append((slaves[f], [vrs[i] for i in sel], [ks[i] for i in sel]))
+                    rec_real.append((slaves[f], [vrs[i] for i in sel], np.array([ks[i] for i in sel], dtype=np.intp)))
                 for ty, getter in (("Integer", "getInteger"), ("Boolean", "getBoolean")):
                     sel = [i for i, x in enumerate(types) if x == ty]
                     if sel:
@@ -478,6 +531,7 @@ class CoSimulation:
                     raise FMUError(s.name, "fmi2Instantiate", start_time, None, self.errors(s.name),
                                    detail=str(e)) from None
                 s.instantiated = True
+                s.bind_calls()
             for s in slaves.values():
                 s.call("setupExperiment", None, start_time, stop_time, t=start_time)
             for s in slaves.values():
@@ -507,14 +561,14 @@ class CoSimulation:
                     t = times[j - 1]
                     if self.order == "jacobi":
                         for name in self.step_order:
-                            slaves[name].call("doStep", t, step_size, t=t)
+                            slaves[name].do_step(t, step_size)
                             forget(name)
                     else:
                         # each FMU with its inputs refreshed from the outputs that changed since
                         # the last full exchange (FMUs stepped before it, or whose inputs were set)
                         for name in self.step_order:
                             exchange(t, [c for c in into[name] if c[0].name in changed])
-                            slaves[name].call("doStep", t, step_size, t=t)
+                            slaves[name].do_step(t, step_size)
                             forget(name)
                             changed.add(name)
                     t = times[j]

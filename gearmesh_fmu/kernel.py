@@ -120,7 +120,8 @@ MI_ACTIVE, MI_FLANK, MI_STUCK = 0, 1, 2
 (MF_SDIR, MF_T0, MF_MH0, MF_MH1, MF_MH2, MF_MW0, MF_MW1, MF_MW2, MF_MV0, MF_MV1, MF_MV2, MF_MP0, MF_MP1,
  MF_MP2, MF_MCF, MF_MCV, MF_MHN, MF_NEW) = range(18)
 N_MF = 18
-# MF_NEW: 1 for a contact that entered the mesh at the last kinematic mode switch (AX_MUX 3)
+# MF_NEW: 1 for a contact that entered the mesh at the last kinematic mode switch (in a row's
+# scratch copy of the mode: first for those leaving the mesh at the row, _row_in_true_mode); MUX_NEW
 # mu_update = "step" (push_mu_history): MF_MH0..2 the contact's mu at the last three step starts
 # (st ST_TH0..2), MF_MW0..2 its |F| there, MF_MV0..2 its |v_s|; the law's slopes at the newest node,
 # d mu / d|F| (MF_MCF) and d mu / d|v_s| (MF_MCV); MF_MP0..2 = mu - MCF |F| - MCV |v_s| at the three
@@ -158,10 +159,9 @@ N_CW = 20
  AX_MUX, AX_TH0, AX_TH1, AX_TH2) = range(25)
 N_AX = 25
 # AX_MUX: how the next evaluations take mu -- MUX_LAW the law (default), MUX_NODES from the nodes
-# (the RK4 stages with mu_update = "step", see IP_MU_STEP), MUX_OFF not at all (mu = 0: an
-# evaluation whose friction is not used), MUX_NEW only for the contacts that just entered the mesh
-# (MF_NEW; the rest of that evaluation is not used); AX_TH0..2: a copy of st's ST_TH0..2
-MUX_LAW, MUX_NODES, MUX_OFF, MUX_NEW = 0.0, 1.0, 2.0, 3.0
+# (the RK4 stages with mu_update = "step", see IP_MU_STEP), MUX_NEW only for the contacts flagged
+# in MF_NEW (the rest of that evaluation is not used); AX_TH0..2: a copy of st's ST_TH0..2
+MUX_LAW, MUX_NODES, MUX_NEW = 0.0, 1.0, 2.0
 
 # ---- statistics st[]
 (ST_EVENTS, ST_STICKTIME, ST_STICKENDS, ST_WSWITCH, ST_NSTEPS, ST_NSTATE, ST_NKIN, ST_NRETRY,
@@ -471,7 +471,6 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, s
     # step-start values (Lagrange weights l0..l2 at t); a contact with fewer evaluates its law
     # (the node times are distinct whenever a contact has three nodes: push_mu_history)
     mux = aux[AX_MUX] == MUX_NODES and law != LAW_PRESCRIBED
-    mu_off = aux[AX_MUX] == MUX_OFF
     only_new = aux[AX_MUX] == MUX_NEW
     l0 = 0.0; l1 = 0.0; l2 = 0.0
     T0 = aux[AX_TH0]; T1 = aux[AX_TH1]; T2 = aux[AX_TH2]
@@ -578,9 +577,6 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, s
                 mu = _mu_from_nodes(c, mf, l0, l1, l2, aF, abs(vs))
             if mu >= 0.0:  # (mu_update = "step": from the nodes)
                 lam = cw[c, CW_LAM]
-            elif mu_off:
-                mu = 0.0
-                lam = 0.0
             elif law == LAW_PRESCRIBED:
                 mu = fp[pv0 + c]
                 if pfr != 0.0:
@@ -1534,14 +1530,58 @@ def runaway(y, ip, rp, dofv, cw, mi, work, nominal):
 
 
 @njit(cache=True, _nrt=False)
-def _row_in_true_mode(out, cout, n, t, y, kt, want_contacts, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij,
-                      skc, gtab, ginfo, gsig, mi, mf, mi2, mf2, st, st2, ext, cw, aux, Aw, idx, gcur, gw, gs):
-    """Output row n (and contact row n if want_contacts) at (t, y) with the slices in mesh at y's angle: W (cw, aux, ...) holds an
-    evaluation at (t, y) in the mode (mi, mf); if the kinematic mode differs there, the row is
+def _flag_leaving(theta_mode, ip, rp, cs, ci, mi, mf):
+    """MF_NEW = 1 for the contacts of mode (mi, mf) that are out of mesh at theta_mode, else 0;
+    returns their number (the loop of kinematic_mode_changes)."""
+    tau_base = rp[RP_R_B1] * theta_mode / rp[RP_P_BT] + rp[RP_TAU0]
+    Pslots = ip[IP_P]
+    pbt = rp[RP_P_BT]
+    ga = rp[RP_G_ALPHA]
+    pstag = BIG
+    pslot = -1
+    base = 0.0
+    n = 0
+    for c in range(cs.shape[0]):
+        mf[c, MF_NEW] = 0.0
+        if mi[c, MI_ACTIVE] == 0:
+            continue
+        stg = cs[c, CS_STAG]
+        slot = ci[c, CI_SLOT]
+        if stg != pstag or slot != pslot:
+            pstag = stg
+            pslot = slot
+            u = tau_base + stg + slot
+            base = (u - math.floor(u / Pslots) * Pslots) * pbt
+        s = base - cs[c, CS_WSHIFT]
+        if not (s >= 0.0 and s <= ga):
+            mf[c, MF_NEW] = 1.0
+            n += 1
+    return n
+
+
+@njit(cache=True, _nrt=False)
+def _flagged_energy(cw, mf):
+    """mesh_energy of the contacts flagged in MF_NEW."""
+    E = 0.0
+    for c in range(cw.shape[0]):
+        k = cw[c, CW_K]
+        if mf[c, MF_NEW] != 0.0 and k > 0.0:
+            E += 0.5 * cw[c, CW_FE] * cw[c, CW_FE] / k + cw[c, CW_EB]
+    return E
+
+
+@njit(cache=True, _nrt=False)
+def _row_in_true_mode(out, cout, n, t, y, kt, want_contacts, fresh, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph,
+                      dofv, sij, skc, gtab, ginfo, gsig, mi, mf, mi2, mf2, st, st2, ext, cw, aux, Aw, idx, gcur, gw, gs):
+    """Output row n (and contact row n if want_contacts) at (t, y) with the slices in mesh at y's
+    angle: W (cw, aux, ...) holds an evaluation at (t, y) in the mode (mi, mf), or, if fresh, is
+    evaluated here (mu as aux[AX_MUX] says); if the kinematic mode differs at the row, the row is
     evaluated in a switched copy (mi2, mf2; the switch energy in the row's W_switch, st2) and True
     is returned (W then holds that copy's evaluation).  For slice_events != 'land', whose steps
     keep the mode of their middle."""
     if not kinematic_mode_changes(y[0], ip, rp, cs, ci, mi):
+        if fresh:
+            evaluate(t, y, kt, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
         write_output(out[n], t, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, cw, aux, Aw, idx, gcur, gw, gs, st)
         if want_contacts:
             write_contacts(cout[n], cw, mi)
@@ -1553,10 +1593,23 @@ def _row_in_true_mode(out, cout, n, t, y, kt, want_contacts, ip, rp, cs, ci, fp,
             mf2[c, j] = mf[c, j]
     for i in range(N_ST):  # (st2 is a scratch copy of the statistics, without the stick log)
         st2[i] = st[i]
-    e_before = mesh_energy(cw)
+    mux = aux[AX_MUX]
+    if fresh:
+        # the switch energy without evaluating the step's mode at the row: the contacts staying in
+        # mesh have the same energy in both modes, so it is the energy the leaving ones had (their
+        # evaluation alone, in the step's mode) minus the entering ones' after the switch
+        e_before = 0.0
+        if _flag_leaving(y[0], ip, rp, cs, ci, mi2, mf2) > 0:
+            aux[AX_MUX] = MUX_NEW
+            evaluate(t, y, kt, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi2, mf2, ext, cw, aux, Aw, idx, gcur, gw, gs)
+            aux[AX_MUX] = mux
+            e_before = _flagged_energy(cw, mf2)
+    else:
+        e_before = mesh_energy(cw)
     switch_kinematic_mode(t, y, y[0], ip, rp, cs, ci, tec, fpin, fgear, gtab, ginfo, gsig, mi2, mf2, gcur, gw, st2)
     evaluate(t, y, kt, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi2, mf2, ext, cw, aux, Aw, idx, gcur, gw, gs)
-    st2[ST_WSWITCH] += e_before - mesh_energy(cw)
+    # (switch_kinematic_mode flagged the entering contacts in MF_NEW)
+    st2[ST_WSWITCH] += e_before - (_flagged_energy(cw, mf2) if fresh else mesh_energy(cw))
     write_output(out[n], t, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, cw, aux, Aw, idx, gcur, gw, gs, st2)
     if want_contacts:
         write_contacts(cout[n], cw, mi2)
@@ -1570,11 +1623,16 @@ def _dense_rows(t0, h, y0c, k0c, y1, k1e, yt, kt, t_out_next, dt_out, n_rows, ou
     """slice_events != 'land': the output rows due inside the step (t0, t0 + h) from the step's cubic
     Hermite interpolant (y0c, k0c at t0; y1, k1e at t0 + h, the slopes in the step's mode), each
     evaluated in the step's mode with the slices in mesh at the row's angle (a copy of the mode,
-    its switch energy in the row's W_switch); a row at the step's end is written by advance after
+    its switch energy in the row's W_switch) and mu as at the step's stages; a row at the step's end is written by advance after
     the step (after a controller sample there).  Called only when a row is due (more than 30
     arguments); returns the next row time and the row count."""
     tiny = 1e-13 * max(1.0, abs(t0 + h))
     nmax = out.shape[0]
+    # a row takes mu as the step's stages did (mu_update = "step": from the contacts' nodes, whose
+    # times the rows' work arrays get here), so it shows the friction the step integrated
+    if ip[IP_MU_STEP] != 0:
+        aux[AX_MUX] = MUX_NODES
+        aux[AX_TH0] = st[ST_TH0]; aux[AX_TH1] = st[ST_TH1]; aux[AX_TH2] = st[ST_TH2]
     while t_out_next < t0 + h - tiny and n_rows < nmax:
         th = (t_out_next - t0) / h
         if th > 1.0:
@@ -1587,17 +1645,12 @@ def _dense_rows(t0, h, y0c, k0c, y1, k1e, yt, kt, t_out_next, dt_out, n_rows, ou
         for i in range(y1.shape[0]):
             yt[i] = y0c[i] + a1 * (y1[i] - y0c[i]) + b0 * k0c[i] + b1 * k1e[i]
         tr = t0 + th * h
-        if kinematic_mode_changes(yt[0], ip, rp, cs, ci, mi):
-            # the row is evaluated in the switched mode (_row_in_true_mode); this evaluation in the
-            # step's mode only gives the mesh energy before the switch: friction left out
-            aux[AX_MUX] = MUX_OFF
-        evaluate(tr, yt, kt, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
-        aux[AX_MUX] = MUX_LAW
-        _row_in_true_mode(out, cout, n_rows, tr, yt, kt, want_contacts, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear,
+        _row_in_true_mode(out, cout, n_rows, tr, yt, kt, want_contacts, True, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear,
                           evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, mi2, mf2, st, st2, ext, cw, aux, Aw, idx,
                           gcur, gw, gs)
         n_rows += 1
         t_out_next += dt_out
+    aux[AX_MUX] = MUX_LAW
     return t_out_next, n_rows
 
 
@@ -1826,7 +1879,7 @@ def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evp
                 if dense:
                     # steps over slice events: the step's mode was set at its middle, the row shows
                     # the slices in mesh at t
-                    if _row_in_true_mode(out, cout, n_rows, t, y, k4, want_contacts, ip, rp, cs, ci, fp, ktab,
+                    if _row_in_true_mode(out, cout, n_rows, t, y, k4, want_contacts, False, ip, rp, cs, ci, fp, ktab,
                                          tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, mi2, mf2,
                                          st, st2, ext, cw, aux, Aw, idx, gcur, gw, gs):
                         have = False  # W no longer holds the step's mode

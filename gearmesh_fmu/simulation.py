@@ -129,7 +129,8 @@ class Simulator:
         self._before = (0.0, 0.0, 0.0)  # t, steps, slice events at the start of the last advance call
         nc = model.n_contacts
         self.M = model.M
-        self.n_out = len(model.out_names)
+        self._out_names = model.out_names
+        self.n_out = len(self._out_names)
         self.y = np.zeros(model.ny)
         self.mi = np.zeros((nc, 3), dtype=np.int64)
         self.mf = np.zeros((nc, K.N_MF))
@@ -138,6 +139,12 @@ class Simulator:
         self.t = 0.0
         self._row = np.zeros((1, self.n_out))
         self._crow = np.zeros((1, nc, K.N_COUT))
+        # advance's empty row buffers, made once: the compiled code recognises the arrays of its
+        # last call by identity (4.6 us instead of ~15 us to check 29 arguments; a fresh slice per
+        # call is a new array)
+        self._no_rows = (self._row[:0], self._crow[:0])
+        wdr = model.wdr.tolist()  # drive_motion: the drive DOF if a single one has weight 1
+        self._drive_dof = wdr.index(1.0) if wdr.count(1.0) == 1 and wdr.count(0.0) == len(wdr) - 1 else None
         self._detail = None
         self._ev = None  # (dy, work arrays, output row) of _evaluate / outputs, made on first use
 
@@ -321,12 +328,16 @@ class Simulator:
         if self._detail is not None:
             self._advance_detail(t_stop)
             return
-        t, n, _, status = self._call(t_stop, self._row[:0], self._crow[:0], math.inf, 0.0, False)
+        t, n, _, status = self._call(t_stop, *self._no_rows, math.inf, 0.0, False)
         self.t = t
         self._check_status(status)
 
     def drive_motion(self) -> tuple[float, float]:
         """Angle and speed of the drive DOFs (the weighted DOFs the drive torque acts on)."""
+        j = self._drive_dof
+        if j is not None:  # one DOF with weight 1 (the weighted sum below, without numpy's overhead)
+            m = self.model
+            return float(m.ratio[j] * self.y[0] + self.y[m.iy_phi(0) + j]), float(self.y[m.iy_v(0) + j])
         return self._weighted_motion(self.model.wdr)
 
     def load_motion(self) -> tuple[float, float]:
@@ -357,7 +368,7 @@ class Simulator:
         self._evaluate_in_place()
         row = self._ev[2]
         K.write_output(row, self.t, self.y, *self.M, *self._W, self.st)
-        d = dict(zip(self.model.out_names, row.tolist()))
+        d = dict(zip(self._out_names, row.tolist()))
         # the speed of the drive DOFs (the input inertia -- a motor rotor -- if there is one, else
         # the pinion): what a speed controller driving this model measures, and its angle
         d["phi_input"], d["w_input"] = self.drive_motion()

@@ -42,6 +42,15 @@ def test_reference_run_at_12_steps_per_period_matches_landing_at_half_the_step()
     res = cor["W_in"] - cor["W_out"] - (E - E[0]) - (cor["W_friction"] + cor["W_damping"] + cor["W_switch"]
                                                       + cor["W_excitation"])
     assert np.abs(res).max() < 1e-6 * cor["W_in"][-1]
+    # row by row: a row inside a step books the slices switching at the row by their own energies
+    # (those leaving, in the step's mode, minus those entering): no jump of the residual beyond
+    # 2e-3 of the largest change of W_switch between rows (measured 5.9e-4; a slice's energy ~0.04)
+    assert np.abs(np.diff(res)).max() < 2e-3 * np.abs(np.diff(cor["W_switch"])).max()
+    # the rows' friction (inside a step: mu as the step's stages took it, mu_update "step") against
+    # the law at every stage and landing at 40 steps per period (measured 0.042 % and 0.11 %)
+    rel = lambda n: float(np.sqrt(np.mean((cor[n][win] - ref[n][win]) ** 2) / np.mean(ref[n][win] ** 2)))  # noqa: E731
+    assert rel("mu_mean") < 1e-3
+    assert rel("F_friction") < 3e-3
     assert s_cor.st[K.ST_NSTEPS] < 0.5 * s_def.st[K.ST_NSTEPS]
 
 
