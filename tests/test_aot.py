@@ -164,8 +164,24 @@ def test_compiled_functions_pickle_by_name():
     assert pickle.loads(pickle.dumps(kernel.advance)) is kernel.advance
 
 
-def test_every_topology_and_law_runs_on_the_compiled_module(aot_built):
-    """The module covers what the FMUs and studies run, not only the workloads' default case."""
+def test_every_topology_and_law_runs_on_the_compiled_module(aot_built, tmp_path):
+    """The module covers what the FMUs and studies run, not only the workloads' default case.
+
+    The ``ehl`` law's table is built once per parameter set by the numerical EHL solver (numba,
+    then cached on disk): it is built first, in its own process with its own cache folder, so the
+    check does not depend on what an earlier run left in ~/.cache."""
+    env = dict(os.environ, GEARMESH_EHL_CACHE=str(tmp_path / "ehl"))
+    build = r"""
+import warnings
+warnings.simplefilter("ignore")
+from gearmesh_fmu.parameters import resolve
+from gearmesh_fmu.simulation import Simulator
+Simulator(resolve("helical_stickslip", overrides=dict(t_end=5e-4, friction_model="ehl"))).initialize(0.0, 0.0)
+"""
+    r = subprocess.run([sys.executable, "-c", build], capture_output=True, text=True, cwd=str(ROOT),
+                       timeout=900, env=env)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert list((tmp_path / "ehl").glob("ehl_table_*.npz")), "the EHL table was not cached"
     code = r"""
 import sys, warnings
 warnings.simplefilter("ignore")
@@ -181,7 +197,8 @@ for case, ov in (("hypoid", {}), ("herringbone_marine_24dof", {}), ("herringbone
     s.run()
 print("numba" in sys.modules, [c.key for c in _jit.REGISTRY if c.python_calls])
 """
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=str(ROOT), timeout=900)
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=str(ROOT), timeout=900,
+                       env=env)
     assert r.returncode == 0, r.stderr[-3000:]
     assert r.stdout.split()[0] == "False", r.stdout  # nothing reached numba
 
