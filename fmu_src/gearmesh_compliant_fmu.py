@@ -69,5 +69,5 @@ class GearMeshCompliant(_mesh.GearMesh):
         self._sim.initialize_flanges(*self._inputs(), self._t_start)
         self._after_initialize(self._inputs())
 
-    def _advance(self, t_stop):
-        self._sim.advance_flanges(t_stop, *self._inputs())
+    def _advance(self, t_stop, end_row):
+        self._sim.advance_flanges(t_stop, *self._inputs())  # (outputs made from the state when read)

@@ -146,11 +146,16 @@ class GearMesh(_common.GuardedSlave):
         # value reference -> library name of the Real outputs, for get_real's one-pass read
         lib_of = {name: lib for lib, name, _, _, kind in OUTPUTS if kind == "real"}
         self._real_out = {vr: lib_of[v.name] for vr, v in self.vars.items() if v.name in lib_of}
+        lib_of = {name: lib for lib, name, _, _, kind in OUTPUTS if kind == "int"}
+        self._int_out = {vr: lib_of[v.name] for vr, v in self.vars.items() if v.name in lib_of}
+        self._row_at = {}  # library output name -> index into the step's row (see _build)
         self._sim = None
         self._resolved = None
         self._init_inputs = None
         self._steps = 0
         self._dirty = False  # outputs not yet evaluated for the current state (lazy, see do_step)
+        self._row = None  # the last step's output row (a list), if the model gave one
+        self._want_row = False  # ask the next step for its output row
         self._fast = {}  # output name -> index into the simulator's state vector y
         self._detail_open = False
 
@@ -175,8 +180,18 @@ class GearMesh(_common.GuardedSlave):
         sim.use_input_torques()  # torques are FMU inputs, not the library's laws
         return sim
 
-    def _advance(self, t_stop):
-        self._sim.advance(t_stop, float(self.tau_drive), float(self.tau_load))
+    def _advance(self, t_stop, end_row):
+        """Advance the model; with ``end_row`` returns the output row at t_stop (Simulator.advance)
+        or None."""
+        return self._sim.advance(t_stop, float(self.tau_drive), float(self.tau_load), end_row=end_row)
+
+    def _step_outputs(self):
+        """The outputs after a step: the step's row at the communication point if it was asked for,
+        else the same row made from the state (Simulator.outputs: the row a library run writes at
+        that time, either way)."""
+        self._want_row = True  # read after this step: ask the next step for its row
+        row = self._row
+        return self._sim.outputs() if row is None else self._sim.row_outputs(row)
 
     # ---------------- getters (never raise into the wrapper) ----------------
     # functions of the slave, not closures over it (add_output holds the slave weakly)
@@ -188,7 +203,7 @@ class GearMesh(_common.GuardedSlave):
                     fast = self._fast.get(lib)
                     if fast is not None:
                         return float(self._sim.y[fast])
-                    self._out = self._sim.outputs()
+                    self._out = self._step_outputs()
                     self._dirty = False
                 else:
                     self._refresh_initial()
@@ -199,29 +214,46 @@ class GearMesh(_common.GuardedSlave):
                 return 0 if kind == "int" else math.nan
         return get
 
-    def get_real(self, vrs):
-        """Real outputs in one pass (the getters' logic for the whole list: the outputs evaluated at
-        most once, the speeds straight from the state); any other variable in the list: pythonfmu's
-        per-variable getters."""
-        try:
-            libs = [self._real_out[vr] for vr in vrs]
-        except KeyError:
-            return super().get_real(vrs)
+    def _read(self, libs, kind, nan):
+        """Outputs (library names) in one pass, with the getters' logic for the whole list: after
+        a step the speeds straight from the state, the rest from the step's row (no dict built),
+        else from the outputs evaluated at most once per step."""
         try:
             if self._dirty:
                 fast = self._fast
                 if all(lib in fast for lib in libs):
                     y = self._sim.y
-                    return [float(y[fast[lib]]) for lib in libs]
-                self._out = self._sim.outputs()
+                    return [kind(y[fast[lib]]) for lib in libs]
+                row, at = self._row, self._row_at
+                if row is not None and all(lib in at for lib in libs):
+                    self._want_row = True  # (see _step_outputs)
+                    return [kind(row[at[lib]]) for lib in libs]
+                self._out = self._step_outputs()
                 self._dirty = False
             else:
                 self._refresh_initial()
             out = self._out
-            return [float(out.get(lib, 0)) for lib in libs]
+            return [kind(out.get(lib, 0)) for lib in libs]
         except Exception as e:  # noqa: BLE001
             self.log_error(f"reading {', '.join(libs)!r} failed: {type(e).__name__}: {e}")
-            return [math.nan] * len(libs)
+            return [nan] * len(libs)
+
+    def get_real(self, vrs):
+        """Real outputs in one pass (_read); any other variable in the list: pythonfmu's
+        per-variable getters."""
+        try:
+            libs = [self._real_out[vr] for vr in vrs]
+        except KeyError:
+            return super().get_real(vrs)
+        return self._read(libs, float, math.nan)
+
+    def get_integer(self, vrs):
+        """Integer outputs in one pass (_read); any other variable: pythonfmu's getters."""
+        try:
+            libs = [self._int_out[vr] for vr in vrs]
+        except KeyError:
+            return super().get_integer(vrs)
+        return self._read(libs, int, 0)
 
     @staticmethod
     def _calc_getter(name):
@@ -251,6 +283,7 @@ class GearMesh(_common.GuardedSlave):
             sim = self._new_simulator(params)
             # outputs that are plain state components (read without evaluating the model)
             self._fast = {"w_pinion": sim.model.iy_w_pinion, "w_gear": sim.model.iy_w_gear}
+            self._row_at = {name: i for i, name in enumerate(sim.model.out_names)}
             wdr = sim.model.wdr
             if sorted(wdr.tolist()).count(1.0) == 1 and sorted(wdr.tolist()).count(0.0) == len(wdr) - 1:
                 self._fast["w_input"] = sim.model.iy_v(int(wdr.argmax()))
@@ -374,13 +407,18 @@ class GearMesh(_common.GuardedSlave):
         if not self._steps:
             self._refresh_initial()
         try:
-            self._advance(t + float(step_size))
+            # the row at the step's end costs nothing measurable inside the step, ~25 us afterwards
+            # (Simulator.outputs): asked for when outputs were read after the last step (the
+            # speeds alone are read from y)
+            row = self._advance(t + float(step_size), self._want_row)
+            self._want_row = False
+            self._row = None if row is None else row.tolist()
         except Exception as e:  # noqa: BLE001 - e.g. NaN in the state
             self.log_error(f"doStep from t = {t:.12g} s, h = {step_size:.6g} s failed: "
                            f"{type(e).__name__}: {e}")
             return False
-        # outputs are evaluated lazily: at most once per step, and only if a variable other than
-        # the speeds (read straight from the state vector) is read before the next step
+        # outputs are built lazily: at most once per step (from the step's row), and only if a
+        # variable other than the speeds (read straight from the state vector) is read
         self._dirty = True
         self._t = sim.t
         self._steps += 1
@@ -417,6 +455,9 @@ class GearMesh(_common.GuardedSlave):
         self._sim._detail = (fh, dt, t_next)
 
     def extra_state(self):
+        if self._dirty and self._sim is not None:  # the restored state shows the step's outputs
+            self._out = self._step_outputs()
+            self._dirty = False
         sim_state = None
         if self._sim is not None:
             import numpy as np
@@ -442,6 +483,7 @@ class GearMesh(_common.GuardedSlave):
                 self._sim.set_state(arr)
         self._dirty = s["out"] is None
         self._out = {} if self._dirty else dict(s["out"])
+        self._row = None
         self._calc = dict(s["calc"])
         self._init_inputs = None if s["init_inputs"] is None else tuple(s["init_inputs"])
         self._steps = int(s["steps"])

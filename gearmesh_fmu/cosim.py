@@ -218,9 +218,9 @@ class _Slave:
     # looks up and checks each call: about 1.5 us of the 2-3 us a call into a Python FMU costs
     # here); the status is checked as fmpy does.  fmpy's wrappers when FMI calls are logged.
     def bind_calls(self) -> None:
-        from fmpy.fmi2 import fmi2Real, fmi2ValueReference
+        from fmpy.fmi2 import fmi2Boolean, fmi2Integer, fmi2Real, fmi2ValueReference
         fns = getattr(self.fmu, "_functions", None)
-        names = ("fmi2GetReal", "fmi2SetReal", "fmi2DoStep")
+        names = ("fmi2GetReal", "fmi2SetReal", "fmi2DoStep", "fmi2GetInteger", "fmi2GetBoolean")
         if self.fmu.fmiCallLogger is not None or not isinstance(fns, dict) or any(n not in fns for n in names):
             self._raw = None
             return
@@ -228,6 +228,9 @@ class _Slave:
         self._types = (fmi2ValueReference, fmi2Real)
         self._gbuf: dict[tuple[int, ...], tuple] = {}
         self._sbuf: dict[int, tuple] = {}
+        self._ibuf: dict[tuple, tuple] = {}  # (getter, value references) -> buffers
+        self._int_types = {"getInteger": (3, "fmi2GetInteger", fmi2Integer),
+                           "getBoolean": (4, "fmi2GetBoolean", fmi2Boolean)}
 
     def _failed(self, function: str, status: int, t: float | None):
         if status >= 4:
@@ -245,6 +248,21 @@ class _Slave:
         status = self._raw[0](self.fmu.component, b[0], b[2], b[1])
         if status > 1:
             self._failed("fmi2GetReal", status, t)
+        return b[1][:]
+
+    def get_discrete(self, getter: str, vrs: list[int], t: float | None = None) -> list:
+        """getInteger / getBoolean (fmpy's names) of a list of value references."""
+        if self._raw is None:
+            return self.call(getter, vrs, t=t)
+        key = (getter, tuple(vrs))
+        b = self._ibuf.get(key)
+        if b is None:
+            k, function, T = self._int_types[getter]
+            VR = self._types[0]
+            b = self._ibuf[key] = ((VR * len(vrs))(*vrs), (T * len(vrs))(), len(vrs), self._raw[k], function)
+        status = b[3](self.fmu.component, b[0], b[2], b[1])
+        if status > 1:
+            self._failed(b[4], status, t)
         return b[1][:]
 
     def set_real(self, vr: int, value: float, t: float | None = None) -> None:
@@ -521,7 +539,7 @@ class CoSimulation:
                 for s, vrs, ks in rec_real:
                     data[ks, j] = read_all(s, vrs, tt)
                 for s, getter, vrs, ks in rec_calls:
-                    data[ks, j] = [float(x) for x in s.call(getter, vrs, t=tt)]
+                    data[ks, j] = s.get_discrete(getter, vrs, tt)
 
             # ---- initialisation
             for s in slaves.values():

@@ -1693,14 +1693,20 @@ def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evp
     kin0 = st[ST_NKIN]
     nominal = 0.0  # nominal steps elapsed in this call (for the work limit)
 
-    # output at the start time if due
+    # output at the start time if due (as at a step's end: with the slices in mesh at t)
     if dt_out > 0.0 and t_out_next <= t + tiny:
         evaluate(t, y, k1, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
         have = True
         if n_rows < n_rows_max:
-            write_output(out[n_rows], t, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, cw, aux, Aw, idx, gcur, gw, gs, st)
-            if want_contacts:
-                write_contacts(cout[n_rows], cw, mi)
+            if dense:
+                if _row_in_true_mode(out, cout, n_rows, t, y, k4, want_contacts, False, ip, rp, cs, ci, fp, ktab, tec,
+                                     fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, mi2, mf2, st, st2,
+                                     ext, cw, aux, Aw, idx, gcur, gw, gs):
+                    have = False  # W no longer holds the mode (mi, mf)
+            else:
+                write_output(out[n_rows], t, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, cw, aux, Aw, idx, gcur, gw, gs, st)
+                if want_contacts:
+                    write_contacts(cout[n_rows], cw, mi)
             n_rows += 1
             t_out_next += dt_out
 

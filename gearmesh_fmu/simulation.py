@@ -317,20 +317,44 @@ class Simulator:
                 raise SimulationError(f"input {name!r} = {v!r} is invalid: expected a finite torque [N.m]")
 
     # ----------------------------------------------------------------- stepping
-    def advance(self, t_stop: float, tau_drive: float | None = None, tau_load: float | None = None) -> None:
+    def advance(self, t_stop: float, tau_drive: float | None = None, tau_load: float | None = None,
+                end_row: bool = False) -> np.ndarray | None:
         """Integrate to t_stop with the input torques held constant (FMU use).  If the model's drive
-        or load law is active (library runs) the given torques are ignored for that side."""
+        or load law is active (library runs) the given torques are ignored for that side.
+
+        With ``end_row`` the output row at t_stop is returned (``model.out_names``; convert with
+        :meth:`row_outputs`): the row :meth:`run` writes at that time, from the step's own
+        evaluation and with the slices in mesh at t_stop -- with the detail file open, its row at
+        t_stop (None when t_stop is not on the file's time grid).  The array is overwritten by the
+        next call.  The state is the same with and without it."""
         if tau_drive is not None:
             self._check_inputs(tau_drive, 0.0 if tau_load is None else tau_load)
             self.ext[0] = tau_drive
         if tau_load is not None:
             self.ext[1] = tau_load
         if self._detail is not None:
-            self._advance_detail(t_stop)
-            return
-        t, n, _, status = self._call(t_stop, *self._no_rows, math.inf, 0.0, False)
+            row = self._advance_detail(t_stop)
+            return row if end_row else None
+        if end_row:  # one row, due at t_stop (no step lands elsewhere for it: every call ends there)
+            t, n, _, status = self._call(t_stop, self._row, self._crow, t_stop, math.inf, False)
+        else:
+            t, n, _, status = self._call(t_stop, *self._no_rows, math.inf, 0.0, False)
         self.t = t
         self._check_status(status)
+        return self._row[0] if end_row and n == 1 else None
+
+    def row_outputs(self, row) -> dict[str, float]:
+        """An output row (of :meth:`advance` or :meth:`run`) as :meth:`outputs` gives it: every
+        model output by name, the counts as int, and the drive DOFs' angle and speed at the
+        current state (``phi_input``, ``w_input``)."""
+        d = dict(zip(self._out_names, row.tolist() if isinstance(row, np.ndarray) else row))
+        # the speed of the drive DOFs (the input inertia -- a motor rotor -- if there is one, else
+        # the pinion): what a speed controller driving this model measures, and its angle
+        d["phi_input"], d["w_input"] = self.drive_motion()
+        d["n_contacts"] = int(d["n_contacts"])
+        d["n_stuck"] = int(d["n_stuck"])
+        d["stick_events"] = int(d["stick_events"])
+        return d
 
     def drive_motion(self) -> tuple[float, float]:
         """Angle and speed of the drive DOFs (the weighted DOFs the drive torque acts on)."""
@@ -365,17 +389,12 @@ class Simulator:
         self._inputs = True
 
     def outputs(self) -> dict[str, float]:
-        self._evaluate_in_place()
-        row = self._ev[2]
-        K.write_output(row, self.t, self.y, *self.M, *self._W, self.st)
-        d = dict(zip(self._out_names, row.tolist()))
-        # the speed of the drive DOFs (the input inertia -- a motor rotor -- if there is one, else
-        # the pinion): what a speed controller driving this model measures, and its angle
-        d["phi_input"], d["w_input"] = self.drive_motion()
-        d["n_contacts"] = int(d["n_contacts"])
-        d["n_stuck"] = int(d["n_stuck"])
-        d["stick_events"] = int(d["stick_events"])
-        return d
+        """Every output at the current state, by name: the row :meth:`run` writes at this time
+        (the kernel's output row, with the slices in mesh at the current angle), see
+        :meth:`row_outputs`."""
+        K.advance(self.t, self.t, self.h, self.y, *self.M, self.mi, self.mf, self.st, self.ext, self._row, self._crow,
+                  self.t, math.inf, False)  # (to t itself: only the row, the state untouched)
+        return self.row_outputs(self._row[0])
 
     def stick_log(self) -> dict[str, np.ndarray]:
         """The most recent stick transitions (up to STICK_LOG_ROWS): arrays t, contact, kind
@@ -427,6 +446,8 @@ class Simulator:
         cols = list(self.model.out_names) + [f"{n}_{c}" for c in range(nc) for n in K.COUT_NAMES]
         fh.write(",".join(cols) + "\n")
         self._detail = (fh, float(dt), self.t)
+        self._detail_t0 = self.t
+        self._detail_buf = (np.zeros((256, self.n_out)), np.zeros((256, self.model.n_contacts, K.N_COUT)))
 
     def close_detail(self) -> None:
         if self._detail is not None:
@@ -434,22 +455,32 @@ class Simulator:
             self._detail = None
 
     def _advance_detail(self, t_stop):
+        """Advance writing the detail file's rows; returns the row at t_stop if one was written
+        there (a view of the buffer), else None."""
         fh, dt, t_next = self._detail
-        nc = self.model.n_contacts
         want = getattr(self, "_detail_contacts", True)
-        nbuf = 256
-        out = np.zeros((nbuf, self.n_out))
-        cout = np.zeros((nbuf, nc, K.N_COUT))
+        out, cout = self._detail_buf  # made once (fresh arrays per call cost the argument check)
+        last = None
         while True:
             t, n, t_next, status = self._call(t_stop, out, cout, t_next, dt, want)
             self.t = t
             if n:
                 arr = np.concatenate([out[:n], cout[:n].reshape(n, -1)], axis=1) if want else out[:n]
                 _write_rows(fh, arr)
+                last = out[n - 1]
             self._check_status(status, n)
             if status == 0:
                 break
+        # the next row time back on the file's grid t0 + k dt: summed over a run, dt's rounding
+        # drifts by 1e-13 s in 20 000 rows, enough to make a row due at a communication point an
+        # interpolated one just before the step's end instead of the step's own
+        t0 = getattr(self, "_detail_t0", None)
+        if t0 is not None:
+            t_next = t0 + round((t_next - t0) / dt) * dt
         self._detail = (fh, dt, t_next)
+        if last is not None and abs(last[0] - t_stop) <= 1e-13 * max(1.0, abs(t_stop)):
+            return last
+        return None
 
     # ----------------------------------------------------------------- whole runs
     def run(self, t_end: float | None = None, dt_output: float | None = None, contacts: bool = False,

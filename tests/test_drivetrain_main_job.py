@@ -111,6 +111,23 @@ def test_main_job_plots_mesh_quantities_from_the_high_rate_log(main_job):
     assert 1.0 / np.median(np.diff(d["t"])) == pytest.approx(s["detail_sample_rate_hz"], rel=1e-6)
 
 
+def test_main_job_recording_is_its_high_rate_log_at_the_communication_points(main_job):
+    """GearMesh's values at each 1 ms communication point are the kernel's output row there, the
+    same row the 20 kHz log holds (to the log's 9 digits) -- also at the steps whose slices change
+    in their second half (before, 10 % of the points showed the step's own mode instead)."""
+    from drivetrain_examples.acceleration_run import _Recorded
+    out, _, _ = main_job
+    rec = _Recorded(out / "acceleration_run.csv")
+    d = _detail(out)
+    i = np.searchsorted(d["t"], rec.time - 1e-12)
+    assert np.abs(d["t"][i] - rec.time).max() < 1e-9  # every communication point is in the log
+    for name in ("F_mesh", "F_friction", "mu_mean", "P_loss", "dte", "n_contacts", "n_stuck",
+                 "W_switch", "E_elastic", "E_kinetic", "W_friction"):
+        x, y = rec[f"GearMesh.{name}"], d[name][i]
+        bad = np.abs(x - y) > 1e-8 * np.abs(x) + 1e-9 * np.abs(x).max()
+        assert not bad.any(), (name, int(bad.sum()), rec.time[bad][:5])
+
+
 def test_main_job_reports_start_up_and_stepping_separately(main_job):
     out, stdout, s = main_job
     tm = s["timing_s"]
