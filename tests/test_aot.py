@@ -143,7 +143,8 @@ def test_kernel_fmus_carry_the_module_and_run_without_numba(aot_built):
     assert any(n.startswith("resources/gearmesh_fmu/_kernel_aot.") and n.endswith(".so") for n in names)
     assert any(n.startswith("resources/gearmesh_fmu/_kernel_aot_v3.") and n.endswith(".so") for n in names)
     assert meta["source_hash"] == _jit.package_hash(str(PKG))
-    assert {"kernel.advance", "kernel.evaluate", "kernel.write_output"} <= set(meta["exports"])
+    # what GearMesh calls: advance (steps, and its output rows), evaluate (initialisation)
+    assert {"kernel.advance", "kernel.evaluate"} <= set(meta["exports"])
     with zipfile.ZipFile(paths["Motor"]) as z:  # no kernel there
         assert not [n for n in z.namelist() if "_kernel_aot" in n]
     code = r"""
