@@ -245,6 +245,15 @@ class GearMesh(_common.GuardedSlave):
             libs = [self._real_out[vr] for vr in vrs]
         except KeyError:
             return super().get_real(vrs)
+        if self._dirty:  # the drivetrain's exchange: speeds straight from the state (inline)
+            fast = self._fast
+            try:
+                idx = [fast[lib] for lib in libs]
+            except KeyError:
+                pass
+            else:
+                y = self._sim.y
+                return [float(y[i]) for i in idx]
         return self._read(libs, float, math.nan)
 
     def get_integer(self, vrs):
