@@ -1727,7 +1727,11 @@ def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evp
                 hb = rp[RP_LOAD_HK] / dtl
         h = min(hb, t_stop - t)
         if dt_out > 0.0 and t_out_next - t < h and (not dense or n_rows_max - n_rows <= h / dt_out + 2.0):
-            # land on the row (dense rows: also when the rows of a step might not fit the buffer)
+            if dense and n_rows > 0:
+                # dense rows that might not fit the buffer: return it full before the step (the
+                # caller goes on with a new one), so the steps do not depend on the buffer's size
+                return t, n_rows, t_out_next, 1
+            # land on the row (dense rows: a buffer too small for one step's rows)
             h = max(t_out_next - t, tiny)
         if t_samp - t < h:
             h = max(t_samp - t, tiny)

@@ -111,3 +111,25 @@ def test_gearmesh_fmu_values_do_not_depend_on_what_was_read_before(fmus):
     assert n_switched > 0  # some of the compared steps change their slices in their second half
     for g in insts:
         g.close()
+
+
+def test_a_run_continued_from_its_end_gives_the_rows_of_one_run():
+    """Rows taken from the step's interpolant (slice_events = "correct") do not make the steps
+    depend on how the rows are buffered: a run to 0.15 s continued to 0.3 s (other buffer sizes,
+    one extra step end at 0.15 s) gives the rows of one run to 0.3 s to 1e-5 of the mesh force's
+    RMS (measured 3e-6).  (When a buffer's last rows made the steps land on them: 3e-3.)"""
+    def mk():
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            s = Simulator(resolve("reference_run", overrides=dict(t_end=0.3)))
+        s.initialize()
+        return s
+    a = mk()
+    one = a.run()["F_mesh"]
+    b = mk()
+    first = b.run(t_end=0.15)["F_mesh"]
+    two = np.concatenate([first, b.run(t_end=0.3)["F_mesh"][1:]])  # (0.15 s is in both)
+    assert len(one) == len(two) == 3001
+    rms = np.sqrt(np.mean(one ** 2))
+    assert np.max(np.abs(one - two)) < 1e-5 * rms
+    assert a.st[K.ST_NSTEPS] == b.st[K.ST_NSTEPS]
