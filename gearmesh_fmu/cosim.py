@@ -11,8 +11,12 @@
 
 What it does
 ------------
-* loads every FMU (extracted to a temporary folder, removed at the end), instantiates it with a
-  logger that keeps every message (``CoSimulation.messages``);
+* loads every FMU, instantiates it with a logger that keeps every message
+  (``CoSimulation.messages``).  An FMU is extracted once per content into a folder kept in the
+  system's temporary directory (``gearmesh_fmu-<user>/extracted/<sha256>``; 50 ms of the
+  three FMUs' start-up): later runs of the same file reuse it (see :func:`extracted`);
+  ``GEARMESH_FMU_EXTRACT_CACHE`` names another folder, or ``0`` for a fresh temporary folder per
+  run, removed at the end;
 * **initialisation**: ``setupExperiment`` and ``enterInitializationMode`` on all, parameters set by
   name (Real / Integer / Boolean / String from the modelDescription; a choice may be given by its
   name when the description lists the codes as "(0 a, 1 b, ...)"), then the connections are
@@ -43,10 +47,13 @@ What it does
 """
 from __future__ import annotations
 
+import hashlib
 import itertools
 import math
+import os
 import re
 import shutil
+import tempfile
 import time as _time
 import weakref
 from ctypes import byref
@@ -75,6 +82,70 @@ def _permanent_logger():
         from fmpy.fmi2 import fmi2CallbackLoggerTYPE
         _LOGGER.append(fmi2CallbackLoggerTYPE(_dispatch_log))
     return _LOGGER[0]
+
+
+#: extraction cache: folders kept, and how long one must have gone unused before it may be removed
+_EXTRACT_KEEP = 16
+_EXTRACT_IDLE_S = 3600.0
+
+
+def _extract_root() -> Path | None:
+    v = os.environ.get("GEARMESH_FMU_EXTRACT_CACHE")
+    if v is not None and v.strip().lower() in ("0", "off", "no", "false", ""):
+        return None
+    if v:
+        return Path(v)
+    try:
+        user = str(os.getuid())
+    except AttributeError:  # (Windows)
+        user = os.environ.get("USERNAME", "user")
+    return Path(tempfile.gettempdir()) / f"gearmesh_fmu-{user}" / "extracted"
+
+
+def extracted(path: str | Path) -> tuple[str, bool]:
+    """(folder, cached) of FMU ``path`` extracted: a folder of the extraction cache named by the
+    file's SHA-256, made once (extracted into a temporary folder beside it and renamed, so a
+    folder there is always complete and several processes may share it), or -- with the cache
+    off or not writable -- a fresh temporary folder the caller removes (cached False).  The
+    cache keeps the 16 most recently used folders; older ones are removed once unused for an hour
+    (a running process may still be loading files from a recent one)."""
+    from fmpy import extract
+    root = _extract_root()
+    if root is None:
+        return str(extract(str(path))), False
+    try:
+        h = hashlib.sha256()
+        with open(path, "rb") as fh:
+            for block in iter(lambda: fh.read(1 << 20), b""):
+                h.update(block)
+        target = root / f"{Path(path).stem}-{h.hexdigest()[:24]}"
+        if not target.is_dir():
+            root.mkdir(parents=True, exist_ok=True)
+            tmp = tempfile.mkdtemp(dir=root, prefix=".tmp-")
+            try:
+                extract(str(path), unzipdir=tmp)
+                os.rename(tmp, target)
+            except OSError:
+                shutil.rmtree(tmp, ignore_errors=True)
+                if not target.is_dir():  # not another process's folder: no cache here
+                    raise
+        os.utime(target)  # most recently used
+        _prune_extracted(root)
+        return str(target), True
+    except OSError:
+        return str(extract(str(path))), False
+
+
+def _prune_extracted(root: Path) -> None:
+    try:
+        entries = sorted((p for p in root.iterdir() if p.is_dir() and not p.name.startswith(".")),
+                         key=lambda p: p.stat().st_mtime, reverse=True)
+        now = _time.time()
+        for p in entries[_EXTRACT_KEEP:]:
+            if now - p.stat().st_mtime > _EXTRACT_IDLE_S:
+                shutil.rmtree(p, ignore_errors=True)
+    except OSError:
+        pass
 
 
 class FMUError(RuntimeError):
@@ -139,7 +210,7 @@ class _Slave:
     """One FMU instance: fmpy FMU2Slave + variable lookup + status tracking."""
 
     def __init__(self, name: str, path: str | Path, master: "CoSimulation"):
-        from fmpy import extract, read_model_description
+        from fmpy import read_model_description
         from fmpy.fmi2 import FMU2Slave
 
         self.name = name
@@ -155,7 +226,7 @@ class _Slave:
         if self.md.coSimulation is None:
             raise FMUError(name, "load", None, None, detail=f"{self.path} is not a co-simulation FMU")
         self.vars = {v.name: v for v in self.md.modelVariables}
-        self.unzipdir = extract(self.path)
+        self.unzipdir, self._cached = extracted(self.path)
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzipdir,
                              modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
         # declared output -> input dependencies (names), for the exchange order
@@ -299,7 +370,8 @@ class _Slave:
                 pass
             self.instantiated = False
         if self.unzipdir is not None:
-            shutil.rmtree(self.unzipdir, ignore_errors=True)
+            if not self._cached:
+                shutil.rmtree(self.unzipdir, ignore_errors=True)
             self.unzipdir = None
 
 
