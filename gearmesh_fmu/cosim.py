@@ -517,7 +517,7 @@ class CoSimulation:
                 rec_groups[f][1].append(k)
                 rec_groups[f][2].append(var.type)
             times = start_time + step_size * np.arange(n_steps + 1)
-            data = np.full((len(self.record), n_steps + 1), np.nan)
+            t_list = times.tolist()  # (Python floats: cheaper in the loop's calls than numpy's)
 
             snapshot = self.exchange == "snapshot"
             last_set: dict[tuple[str, int], float] = {}  # input -> value last set by us
@@ -565,6 +565,13 @@ class CoSimulation:
                     c.update(zip(missing, src.get_reals(missing, t=tt)))
                 return [c[v] for v in vrs]
 
+            # FMU -> input value reference -> the wanted outputs that depend on it
+            dropped_by: dict[str, dict[int, tuple[int, ...]]] = {
+                name: {i: tuple(vr for vr, d in depends[name].items() if d is None or i in d)
+                       for i in {sl.vars[n].valueReference for n in sl.inputs}}
+                for name, sl in slaves.items()}
+            undeclared = {name: tuple(vr for vr, d in depends[name].items() if d is None) for name in slaves}
+
             def forget(name, input_vr=None):
                 """Drop the outputs of FMU name that may have changed (all, or those that depend
                 on the input just set)."""
@@ -572,8 +579,8 @@ class CoSimulation:
                 if input_vr is None:
                     c.clear()
                     return
-                for vr in [v for v in c if depends[name][v] is None or input_vr in depends[name][v]]:
-                    del c[vr]
+                for vr in dropped_by[name].get(input_vr, undeclared[name]):
+                    c.pop(vr, None)
 
             def put(dst, dvr, val, tt):
                 key = (dst.name, dvr)
@@ -595,23 +602,26 @@ class CoSimulation:
                         put(dst, dvr, read(src, svr, tt), tt)
 
             # recorded Reals from the same reads; Integers and Booleans one get call per FMU and type
-            rec_real = []  # (slave, value references, row indices)
-            rec_calls = []  # (slave, fmpy getter name, value references, row indices)
+            rec_real = []  # (slave, value references, samples x variables, indices into record)
+            rec_calls = []  # (slave, fmpy getter name, value references, samples x variables, indices)
             for f, (vrs, ks, types) in rec_groups.items():
                 sel = [i for i, x in enumerate(types) if x == "Real"]
                 if sel:
-                    rec_real.append((slaves[f], [vrs[i] for i in sel], np.array([ks[i] for i in sel], dtype=np.intp)))
+                    rec_real.append((slaves[f], [vrs[i] for i in sel], np.full((n_steps + 1, len(sel)), np.nan),
+                                     [ks[i] for i in sel]))
                 for ty, getter in (("Integer", "getInteger"), ("Boolean", "getBoolean")):
                     sel = [i for i, x in enumerate(types) if x == ty]
                     if sel:
                         rec_calls.append((slaves[f], getter, [vrs[i] for i in sel],
-                                          [ks[i] for i in sel]))
+                                          np.full((n_steps + 1, len(sel)), np.nan), [ks[i] for i in sel]))
 
             def sample(j, tt):
-                for s, vrs, ks in rec_real:
-                    data[ks, j] = read_all(s, vrs, tt)
-                for s, getter, vrs, ks in rec_calls:
-                    data[ks, j] = s.get_discrete(getter, vrs, tt)
+                # one array per FMU and type, a row per sample (a row from a list costs 0.5 us,
+                # a fancy-indexed column of one table 3.4 us); the result takes their columns
+                for s, vrs, rows, _ in rec_real:
+                    rows[j] = read_all(s, vrs, tt)
+                for s, getter, vrs, rows, _ in rec_calls:
+                    rows[j] = s.get_discrete(getter, vrs, tt)
 
             # ---- initialisation
             for s in slaves.values():
@@ -647,21 +657,24 @@ class CoSimulation:
             t_step_wall = _time.perf_counter()
             t_first = math.nan
             try:
+                jacobi = self.order == "jacobi"
+                stepped = [(name, slaves[name], into[name]) for name in self.step_order]
                 for j in range(1, n_steps + 1):
-                    t = times[j - 1]
-                    if self.order == "jacobi":
-                        for name in self.step_order:
-                            slaves[name].do_step(t, step_size)
+                    t = t_list[j - 1]
+                    if jacobi:
+                        for name, sl, _ in stepped:
+                            sl.do_step(t, step_size)
                             forget(name)
                     else:
                         # each FMU with its inputs refreshed from the outputs that changed since
                         # the last full exchange (FMUs stepped before it, or whose inputs were set)
-                        for name in self.step_order:
-                            exchange(t, [c for c in into[name] if c[0].name in changed])
-                            slaves[name].do_step(t, step_size)
+                        for name, sl, links in stepped:
+                            if changed:
+                                exchange(t, [c for c in links if c[0].name in changed])
+                            sl.do_step(t, step_size)
                             forget(name)
                             changed.add(name)
-                    t = times[j]
+                    t = t_list[j]
                     exchange(t, passes=n_pass)
                     changed.clear()
                     sample(j, t)
@@ -671,7 +684,16 @@ class CoSimulation:
             finally:
                 bar.close()
             now = _time.perf_counter()
-            return CoSimResult(times, {ref: data[k] for k, ref in enumerate(self.record)}, now - t0_wall,
+            data: dict[str, np.ndarray] = {}
+            groups = [(g[-2], g[-1]) for g in rec_real + rec_calls]
+            rec_real.clear()
+            rec_calls.clear()
+            while groups:  # each group's table freed once its columns are copied
+                rows, ks = groups.pop()
+                for i, k in enumerate(ks):
+                    data[self.record[k]] = np.ascontiguousarray(rows[:, i])
+                del rows
+            return CoSimResult(times, {ref: data[ref] for ref in self.record}, now - t0_wall,
                                step_size, self.order, list(self.messages), exchange=self.exchange,
                                step_wall_time=now - t_step_wall, first_step_wall_time=t_first)
         finally:
