@@ -73,3 +73,25 @@ def test_old_folders_are_pruned_recent_ones_kept(fmu_build, cache):
     assert os.path.basename(d) in left and "X-00" in left and "X-01" in left
     assert len(left) == cosim._EXTRACT_KEEP  # the oldest unused ones went
     assert f"X-{cosim._EXTRACT_KEEP + 3:02d}" not in left
+
+
+def _extract_in_child(args):
+    path, start_at = args
+    from gearmesh_fmu import cosim as c
+    time.sleep(max(0.0, start_at - time.time()))  # all at once
+    d, cached = c.extracted(path)
+    return d, cached, os.path.isfile(os.path.join(d, "modelDescription.xml"))
+
+
+def test_processes_extracting_at_once_share_one_complete_folder(fmu_build, cache):
+    """Several processes extracting the same new FMU at the same time (a parallel sweep's first
+    runs): each extracts beside the cache and renames; one wins, the others use its folder."""
+    import concurrent.futures
+    import multiprocessing
+    ctx = multiprocessing.get_context("spawn")  # (the environment variable is inherited)
+    start_at = time.time() + 5.0  # after the workers' start-up
+    with concurrent.futures.ProcessPoolExecutor(4, mp_context=ctx) as ex:
+        got = list(ex.map(_extract_in_child, [(str(fmu_build[1]["GearMesh"]), start_at)] * 4))
+    assert len({d for d, _, _ in got}) == 1
+    assert all(cached and complete for _, cached, complete in got)
+    assert [p.name for p in cache.iterdir()] == [os.path.basename(got[0][0])]  # no temporary left
