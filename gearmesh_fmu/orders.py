@@ -229,10 +229,28 @@ class CampbellMap:
     amplitude: dict[str, np.ndarray]  # signal -> (len(t), len(f)) amplitude spectrum (0-peak)
 
 
+def stft(x, fs: float, nperseg: int, noverlap: int, nfft: int):
+    """Short-time Fourier transform of the real signal x: frames of nperseg samples every
+    nperseg - noverlap, each with its least-squares line removed, a periodic Hann window and an
+    nfft-point FFT, scaled by 1/sum(window); (f, frame centre times from 0, Z of shape
+    (len(f), frames)).  The same numbers as scipy.signal.stft(x, fs, "hann", nperseg, noverlap,
+    nfft, detrend="linear", boundary=None, padded=False) (to 1e-14, tested) without importing
+    scipy.signal (about 1 s)."""
+    from numpy.lib.stride_tricks import sliding_window_view
+    step = nperseg - noverlap
+    frames = sliding_window_view(x, nperseg)[::step]
+    k = np.arange(nperseg, dtype=float)
+    kc = k - k.mean()
+    seg = frames - frames.mean(axis=1, keepdims=True) - np.outer(frames @ kc / (kc @ kc), kc)
+    win = 0.5 - 0.5 * np.cos(2.0 * np.pi * k / nperseg)
+    Z = np.fft.rfft(seg * win, n=nfft, axis=1) / win.sum()
+    tt = (np.arange(frames.shape[0]) * step + 0.5 * nperseg) / fs
+    return np.fft.rfftfreq(nfft, 1.0 / fs), tt, Z.T
+
+
 def campbell_map(t, signals: Mapping[str, np.ndarray], speed_rpm, t_window: float = 0.025,
                  overlap: float = 0.875, f_max: float | None = None, pad: int = 4) -> CampbellMap:
     """Amplitude spectrogram of each signal (uniformly sampled at t) against pinion speed."""
-    from scipy import signal as sps
     t = np.asarray(t, float)
     dt = float(np.median(np.diff(t)))
     if np.max(np.abs(np.diff(t) - dt)) > 1e-6 * dt:
@@ -242,9 +260,7 @@ def campbell_map(t, signals: Mapping[str, np.ndarray], speed_rpm, t_window: floa
     nfft = int(2 ** math.ceil(math.log2(nper * max(pad, 1))))
     out, f, tt = {}, None, None
     for name, x in signals.items():
-        f, tt, Z = sps.stft(np.asarray(x, float), fs=fs, window="hann", nperseg=nper,
-                            noverlap=int(overlap * nper), nfft=nfft, detrend="linear",
-                            boundary=None, padded=False)
+        f, tt, Z = stft(np.asarray(x, float), fs, nper, int(overlap * nper), nfft)
         # stft scales by 1/sum(window): |Z| is half the 0-peak amplitude of a sinusoid
         A = 2.0 * np.abs(Z.T)
         if f_max is not None:

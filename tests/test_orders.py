@@ -134,3 +134,21 @@ def test_modes_of_the_reference_model():
     mef = [d["mesh_energy_fraction"] for d in ml]
     assert mef[-1] > 0.8 and max(mef[:-1]) < 0.2
     assert ml[-1]["dofs"][0] == "theta_pinion"
+
+
+@pytest.mark.parametrize("nper,overlap,nfft", [(500, 0.875, 2048), (64, 0.5, 64), (101, 0.9, 512)])
+def test_stft_is_scipys(nper, overlap, nfft):
+    """orders.stft (numpy; the Campbell maps) against scipy.signal.stft with the same options."""
+    from scipy import signal as sps
+    from gearmesh_fmu.orders import stft
+    rng = np.random.default_rng(nper)
+    fs = 20000.0
+    n = 4001
+    x = np.cumsum(rng.normal(size=n)) + 50.0 * np.sin(2 * np.pi * 300.0 * np.arange(n) / fs) + 3.0
+    nov = int(overlap * nper)
+    f1, t1, Z1 = sps.stft(x, fs=fs, window="hann", nperseg=nper, noverlap=nov, nfft=nfft,
+                          detrend="linear", boundary=None, padded=False)
+    f2, t2, Z2 = stft(x, fs, nper, nov, nfft)
+    assert Z1.shape == Z2.shape
+    assert np.array_equal(f1, f2) and np.allclose(t1, t2, rtol=0, atol=1e-12)
+    assert np.max(np.abs(Z1 - Z2)) < 1e-13 * np.max(np.abs(Z1))
