@@ -293,9 +293,8 @@ class GearMesh(_common.GuardedSlave):
             # outputs that are plain state components (read without evaluating the model)
             self._fast = {"w_pinion": sim.model.iy_w_pinion, "w_gear": sim.model.iy_w_gear}
             self._row_at = {name: i for i, name in enumerate(sim.model.out_names)}
-            wdr = sim.model.wdr
-            if sorted(wdr.tolist()).count(1.0) == 1 and sorted(wdr.tolist()).count(0.0) == len(wdr) - 1:
-                self._fast["w_input"] = sim.model.iy_v(int(wdr.argmax()))
+            if sim._drive_dof is not None:  # a single drive DOF: its speed is a state component
+                self._fast["w_input"] = sim.model.iy_v(sim._drive_dof)
             return sim
         except ParameterError as e:
             raise _common.FmuConfigError(str(e)) from None

@@ -297,44 +297,33 @@ class _Slave:
             return
         self._raw = tuple(fns[n] for n in names)
         self._types = (fmi2ValueReference, fmi2Real)
-        self._gbuf: dict[tuple[int, ...], tuple] = {}
+        self._gbuf: dict[tuple, tuple] = {}  # (getter, value references) -> buffers and function
         self._sbuf: dict[int, tuple] = {}
-        self._ibuf: dict[tuple, tuple] = {}  # (getter, value references) -> buffers
-        self._int_types = {"getInteger": (3, "fmi2GetInteger", fmi2Integer),
-                           "getBoolean": (4, "fmi2GetBoolean", fmi2Boolean)}
+        self._getters = {"getReal": (0, "fmi2GetReal", fmi2Real), "getInteger": (3, "fmi2GetInteger", fmi2Integer),
+                         "getBoolean": (4, "fmi2GetBoolean", fmi2Boolean)}
 
     def _failed(self, function: str, status: int, t: float | None):
         if status >= 4:
             self.fatal = True
         raise FMUError(self.name, function, t, status, self.master.errors(self.name))
 
-    def get_reals(self, vrs: list[int], t: float | None = None) -> list[float]:
-        if self._raw is None:
-            return self.call("getReal", vrs, t=t)
-        key = tuple(vrs)
-        b = self._gbuf.get(key)
-        if b is None:
-            VR, R = self._types
-            b = self._gbuf[key] = ((VR * len(key))(*key), (R * len(key))(), len(key))
-        status = self._raw[0](self.fmu.component, b[0], b[2], b[1])
-        if status > 1:
-            self._failed("fmi2GetReal", status, t)
-        return b[1][:]
-
-    def get_discrete(self, getter: str, vrs: list[int], t: float | None = None) -> list:
-        """getInteger / getBoolean (fmpy's names) of a list of value references."""
+    def get_values(self, getter: str, vrs: list[int], t: float | None = None) -> list:
+        """getReal / getInteger / getBoolean (fmpy's names) of a list of value references."""
         if self._raw is None:
             return self.call(getter, vrs, t=t)
         key = (getter, tuple(vrs))
-        b = self._ibuf.get(key)
+        b = self._gbuf.get(key)
         if b is None:
-            k, function, T = self._int_types[getter]
+            k, function, T = self._getters[getter]
             VR = self._types[0]
-            b = self._ibuf[key] = ((VR * len(vrs))(*vrs), (T * len(vrs))(), len(vrs), self._raw[k], function)
+            b = self._gbuf[key] = ((VR * len(vrs))(*vrs), (T * len(vrs))(), len(vrs), self._raw[k], function)
         status = b[3](self.fmu.component, b[0], b[2], b[1])
         if status > 1:
             self._failed(b[4], status, t)
         return b[1][:]
+
+    def get_reals(self, vrs: list[int], t: float | None = None) -> list[float]:
+        return self.get_values("getReal", vrs, t)
 
     def set_real(self, vr: int, value: float, t: float | None = None) -> None:
         if self._raw is None:
@@ -621,7 +610,7 @@ class CoSimulation:
                 for s, vrs, rows, _ in rec_real:
                     rows[j] = read_all(s, vrs, tt)
                 for s, getter, vrs, rows, _ in rec_calls:
-                    rows[j] = s.get_discrete(getter, vrs, tt)
+                    rows[j] = s.get_values(getter, vrs, tt)
 
             # ---- initialisation
             for s in slaves.values():

@@ -1019,28 +1019,32 @@ def _stick_end(c, t, mi, st, mf, kind, ratio, s):
         _log(st, t, c, kind, ratio, s)
 
 
+@njit(cache=True, inline="always")
+def _scan_s(c, tau_base, ip, rp, cs, ci, pstag, pslot, base):
+    """Position s of contact c in a scan over the contacts at one angle (tau_base: the pinion's
+    phase in base pitches): contact_s's arithmetic written out (a call per contact costs more
+    than the test it serves), the slot phase ``base`` computed once for consecutive slices of one
+    (stagger, slot).  Returns (s, stagger, slot, base) to carry to the next contact."""
+    stg = cs[c, CS_STAG]
+    slot = ci[c, CI_SLOT]
+    if stg != pstag or slot != pslot:
+        Pslots = ip[IP_P]
+        u = tau_base + stg + slot
+        base = (u - math.floor(u / Pslots) * Pslots) * rp[RP_P_BT]
+    return base - cs[c, CS_WSHIFT], stg, slot, base
+
+
 @njit(cache=True, _nrt=False)
 def kinematic_mode_changes(theta_mode, ip, rp, cs, ci, mi):
     """Whether a contact enters or leaves the mesh at theta_mode (the cheap test before
     apply_kinematic_mode, whose 32 arguments cost a reference-count round per call)."""
     tau_base = rp[RP_R_B1] * theta_mode / rp[RP_P_BT] + rp[RP_TAU0]
-    Pslots = ip[IP_P]
-    pbt = rp[RP_P_BT]
     ga = rp[RP_G_ALPHA]
     pstag = BIG
     pslot = -1
     base = 0.0
     for c in range(cs.shape[0]):
-        # same arithmetic as contact_s, written out (a call per contact costs more than the check);
-        # the slot's phase once for its slices
-        stg = cs[c, CS_STAG]
-        slot = ci[c, CI_SLOT]
-        if stg != pstag or slot != pslot:
-            pstag = stg
-            pslot = slot
-            u = tau_base + stg + slot
-            base = (u - math.floor(u / Pslots) * Pslots) * pbt
-        s = base - cs[c, CS_WSHIFT]
+        s, pstag, pslot, base = _scan_s(c, tau_base, ip, rp, cs, ci, pstag, pslot, base)
         act = 1 if (s >= 0.0 and s <= ga) else 0
         if act != mi[c, MI_ACTIVE]:
             return True
@@ -1534,8 +1538,6 @@ def _flag_leaving(theta_mode, ip, rp, cs, ci, mi, mf):
     """MF_NEW = 1 for the contacts of mode (mi, mf) that are out of mesh at theta_mode, else 0;
     returns their number (the loop of kinematic_mode_changes)."""
     tau_base = rp[RP_R_B1] * theta_mode / rp[RP_P_BT] + rp[RP_TAU0]
-    Pslots = ip[IP_P]
-    pbt = rp[RP_P_BT]
     ga = rp[RP_G_ALPHA]
     pstag = BIG
     pslot = -1
@@ -1545,14 +1547,7 @@ def _flag_leaving(theta_mode, ip, rp, cs, ci, mi, mf):
         mf[c, MF_NEW] = 0.0
         if mi[c, MI_ACTIVE] == 0:
             continue
-        stg = cs[c, CS_STAG]
-        slot = ci[c, CI_SLOT]
-        if stg != pstag or slot != pslot:
-            pstag = stg
-            pslot = slot
-            u = tau_base + stg + slot
-            base = (u - math.floor(u / Pslots) * Pslots) * pbt
-        s = base - cs[c, CS_WSHIFT]
+        s, pstag, pslot, base = _scan_s(c, tau_base, ip, rp, cs, ci, pstag, pslot, base)
         if not (s >= 0.0 and s <= ga):
             mf[c, MF_NEW] = 1.0
             n += 1

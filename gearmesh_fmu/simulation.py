@@ -146,7 +146,8 @@ class Simulator:
         wdr = model.wdr.tolist()  # drive_motion: the drive DOF if a single one has weight 1
         self._drive_dof = wdr.index(1.0) if wdr.count(1.0) == 1 and wdr.count(0.0) == len(wdr) - 1 else None
         self._detail = None
-        self._ev = None  # (dy, work arrays, output row) of _evaluate / outputs, made on first use
+        self._detail_t0 = None  # the detail file's first row time (its grid t0 + k dt)
+        self._ev = None  # (dy, work arrays) of _evaluate, made on first use
 
     # ----------------------------------------------------------------- set-up
     def _call(self, t_stop, out, cout, t_out_next, dt_out, want_contacts):
@@ -162,10 +163,10 @@ class Simulator:
     def _evaluate_in_place(self):
         """The evaluation of _evaluate into the simulator's own arrays (dy, work arrays), kept for the
         next call: the compiled functions check arrays they have just seen in a fraction of the
-        time (~15 us per call for new ones), which is most of what outputs() costs an FMU step."""
+        time (~15 us per call for new ones)."""
         if self._ev is None:
-            self._ev = (np.zeros(self.model.ny), self.model.W(), np.zeros(self.n_out))
-        dy, W, _ = self._ev
+            self._ev = (np.zeros(self.model.ny), self.model.W())
+        dy, W = self._ev
         K.evaluate(self.t, self.y, dy, *self.M, self.mi, self.mf, self.ext, *W)
         K.output_aggregates(self.y, *self.M, *W)
         self._W = W
@@ -474,9 +475,8 @@ class Simulator:
         # the next row time back on the file's grid t0 + k dt: summed over a run, dt's rounding
         # drifts by 1e-13 s in 20 000 rows, enough to make a row due at a communication point an
         # interpolated one just before the step's end instead of the step's own
-        t0 = getattr(self, "_detail_t0", None)
-        if t0 is not None:
-            t_next = t0 + round((t_next - t0) / dt) * dt
+        t0 = self._detail_t0
+        t_next = t0 + round((t_next - t0) / dt) * dt
         self._detail = (fh, dt, t_next)
         if last is not None and abs(last[0] - t_stop) <= 1e-13 * max(1.0, abs(t_stop)):
             return last
