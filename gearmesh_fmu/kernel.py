@@ -156,11 +156,14 @@ N_CW = 20
 # ---- aggregated quantities aux[]
 (AX_S, AX_SF, AX_M1, AX_M2, AX_FMX, AX_PF, AX_PDM, AX_PEX, AX_MUM, AX_LAMM, AX_NC, AX_NST,
  AX_TD, AX_TL, AX_EMESH, AX_PLOSS, AX_FMY, AX_FMZ, AX_ESTR, AX_WD, AX_WL,
- AX_MUX, AX_TH0, AX_TH1, AX_TH2) = range(25)
-N_AX = 25
+ AX_MUX, AX_TH0, AX_TH1, AX_TH2, AX_STAGE) = range(26)
+N_AX = 26
 # AX_MUX: how the next evaluations take mu -- MUX_LAW the law (default), MUX_NODES from the nodes
 # (the RK4 stages with mu_update = "step", see IP_MU_STEP), MUX_NEW only for the contacts flagged
-# in MF_NEW (the rest of that evaluation is not used); AX_TH0..2: a copy of st's ST_TH0..2
+# in MF_NEW (the rest of that evaluation is not used); AX_TH0..2: a copy of st's ST_TH0..2;
+# AX_STAGE != 0: an RK4 stage inside a step (_rk4) -- only the derivative is used, so evaluate
+# writes of cw just what it reads back itself (F, F1, v_s, a, b: the stick solve), and no event
+# values; every other cw column keeps the step start's evaluation
 MUX_LAW, MUX_NODES, MUX_NEW = 0.0, 1.0, 2.0
 
 # ---- statistics st[]
@@ -470,6 +473,7 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, s
     # mu_update = "step": inside a step, mu from the quadratic through the contact's last three
     # step-start values (Lagrange weights l0..l2 at t); a contact with fewer evaluates its law
     # (the node times are distinct whenever a contact has three nodes: push_mu_history)
+    stage = aux[AX_STAGE] != 0.0  # an RK4 stage: cw as AX_STAGE says
     mux = aux[AX_MUX] == MUX_NODES and law != LAW_PRESCRIBED
     only_new = aux[AX_MUX] == MUX_NEW
     l0 = 0.0; l1 = 0.0; l2 = 0.0
@@ -602,15 +606,16 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, s
             # (backlash contact / separation); G1: reversal of the sliding speed against the stored
             # direction (slip contacts; with a continuous law such as xu only armed when a stick onset
             # is plausible, checked after the accelerations are known); G2: stick release
-            # mu_s |F| - |f| (stuck contacts, after the stick solve).
-            if fl > 0:
-                cw[c, CW_G0] = dlt
-            elif fl < 0:
-                cw[c, CW_G0] = -(dlt + B2)
-            else:
-                cw[c, CW_G0] = min(-dlt, dlt + B2)
-            cw[c, CW_G1] = BIG
-            cw[c, CW_G2] = BIG
+            # mu_s |F| - |f| (stuck contacts, after the stick solve).  Not at an RK4 stage.
+            if not stage:
+                if fl > 0:
+                    cw[c, CW_G0] = dlt
+                elif fl < 0:
+                    cw[c, CW_G0] = -(dlt + B2)
+                else:
+                    cw[c, CW_G0] = min(-dlt, dlt + B2)
+                cw[c, CW_G1] = BIG
+                cw[c, CW_G2] = BIG
             if elastic and mi[c, MI_STUCK] != 0:
                 # the bristle: its spring energy is in E_elastic (CW_EB), only its damping dissipates
                 kt = cs[c, CS_KT]
@@ -637,7 +642,7 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, s
                 Pf -= pw
                 if elastic:
                     cw[c, CW_EB] = 0.0
-                if watch:
+                if watch and not stage:
                     gv = vs * mf[c, MF_SDIR] + vtol
                     if pcross and freeze == 0 and ci[c, CI_SLICE] != nref:
                         gv = BIG
@@ -645,10 +650,11 @@ def evaluate(t, y, dy, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, s
                     if gv < 0.0 and freeze == 0 and not pcross and not elastic:
                         idx[nc - 1 - npend] = c
                         npend += 1
-            cw[c, CW_F] = F; cw[c, CW_F1] = f1; cw[c, CW_MU] = mu; cw[c, CW_VS] = vs
-            cw[c, CW_DEL] = dlt; cw[c, CW_DDEL] = ddlt; cw[c, CW_K] = k
-            cw[c, CW_A] = a; cw[c, CW_B] = b; cw[c, CW_LAM] = lam; cw[c, CW_S] = s
-            cw[c, CW_FE] = Fe; cw[c, CW_PAIR] = pair; cw[c, CW_BETA] = beta; cw[c, CW_BETAV] = betav
+            cw[c, CW_F] = F; cw[c, CW_F1] = f1; cw[c, CW_VS] = vs; cw[c, CW_A] = a; cw[c, CW_B] = b
+            if not stage:
+                cw[c, CW_MU] = mu; cw[c, CW_DEL] = dlt; cw[c, CW_DDEL] = ddlt; cw[c, CW_K] = k
+                cw[c, CW_LAM] = lam; cw[c, CW_S] = s; cw[c, CW_FE] = Fe; cw[c, CW_PAIR] = pair
+                cw[c, CW_BETA] = beta; cw[c, CW_BETAV] = betav
             # group sums: normal force moments over (1, a, b), friction over (1, a, b, b^2)
             sF0 += F
             sF1 += a * F
@@ -1192,6 +1198,7 @@ def _rk4(t, y, h, rk, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, si
     n = y.shape[0]
     if ip[IP_MU_STEP] != 0:
         aux[AX_MUX] = MUX_NODES
+    aux[AX_STAGE] = 1.0  # (the stages' cw is not read after the step: see AX_STAGE)
     for i in range(n):
         yt[i] = y[i] + 0.5 * h * k1[i]
     evaluate(t + 0.5 * h, yt, k2, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, sij, skc, gtab, ginfo, gsig, mi, mf, ext, cw, aux, Aw, idx, gcur, gw, gs)
@@ -1204,6 +1211,7 @@ def _rk4(t, y, h, rk, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evph, dofv, si
     for i in range(n):
         yn[i] = y[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
     aux[AX_MUX] = MUX_LAW
+    aux[AX_STAGE] = 0.0
 
 
 @njit(cache=True, _nrt=False)
