@@ -212,3 +212,44 @@ def test_the_fmu_helper_hashes_the_package_as_the_library_does():
     common = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(common)
     assert common.package_hash(str(PKG)) == _jit.package_hash(str(PKG))
+
+
+BUILD = r"""
+import os, sys
+from numba.pycc import CC
+from gearmesh_fmu import aot
+parent = os.getpid()
+fail_in_child = sys.argv[2] == "fail"
+compile_ = CC.compile
+def compile_once(self):
+    if fail_in_child and os.getpid() != parent:
+        raise RuntimeError("a compiler that fails in the forked process")
+    return compile_(self)
+CC.compile = compile_once
+try:
+    aot.build(sys.argv[1], verbose=False)
+except RuntimeError as e:
+    print("FAILED", e)
+"""
+
+
+@pytest.mark.skipif(not hasattr(os, "fork") or (os.cpu_count() or 1) < 2, reason="the parallel build needs fork and two cores")
+def test_the_modules_compile_in_parallel_and_a_failed_one_fails_the_build(aot_built, tmp_path):
+    """aot.build compiles the generic module in a forked process while it compiles the v3 one:
+    both land with the table; a failure in the child fails the build (naming the module) and
+    leaves no table, so _jit never loads a half-built pair."""
+    env = dict(os.environ, GEARMESH_NO_AOT="1")
+    ok, bad = tmp_path / "ok", tmp_path / "bad"
+    ok.mkdir()
+    bad.mkdir()
+    r = subprocess.run([sys.executable, "-c", BUILD, str(ok), "ok"], capture_output=True, text=True,
+                       cwd=str(ROOT), env=env, timeout=900)
+    assert r.returncode == 0 and "FAILED" not in r.stdout, r.stderr[-3000:] + r.stdout
+    assert {p.name.split(".")[0] for p in ok.glob("*.so")} == {_jit.AOT_MODULE, _jit.AOT_MODULE_V3}
+    assert json.loads((ok / _jit.AOT_META).read_text())["source_hash"] == _jit.package_hash()
+    r = subprocess.run([sys.executable, "-c", BUILD, str(bad), "fail"], capture_output=True, text=True,
+                       cwd=str(ROOT), env=env, timeout=900)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert f"FAILED the ahead-of-time build of {_jit.AOT_MODULE} failed" in r.stdout, r.stdout
+    assert "a compiler that fails in the forked process" in r.stderr
+    assert not (bad / _jit.AOT_META).exists()
