@@ -4,9 +4,13 @@
 Both run the case ``reference_run`` from the same initial state (pinion at ``--w`` rad/s, static
 deflection, input torques balancing the quadratic load at that speed) for ``--steps`` steps of
 ``--h`` s with the torques held constant, and repeat that ``--repeat`` times (best and median
-reported; the machines here are noisy).  The FMU is driven through fmpy's ``FMU2Slave`` as a
-master does it: per step two setReal (tau_drive, tau_load), doStep, and either the two speeds only
-(``speeds``: what the drivetrain exchanges) or every output (``all``: what a full recorder reads).
+reported; the machines here are noisy).  The FMU is loaded with fmpy's ``FMU2Slave`` and driven as
+a master does it: per step two setReal (tau_drive, tau_load), doStep, and either the two speeds only
+(``speeds``: what the drivetrain exchanges) or every Real output (``all``: what a full recorder
+reads) -- through the binary's FMI functions with their argument arrays made once (what
+gearmesh_fmu.cosim does: the FMU's own cost), and once more every output through fmpy's
+``getReal``/``setReal`` methods (``all, fmpy``: they build the ctypes arrays and check the call
+each time, ~1 us per value).
 
     python drivetrain_examples/step_overhead.py [--fmu dist/GearMesh.fmu] [--w 200] [--steps 200]
 """
@@ -107,12 +111,27 @@ def fmu_us(fmu, w, steps, h, read="speeds", timed=None):
         get = speeds if read == "speeds" else outs
         if timed is not None:
             timed.reset()
-        t0 = time.perf_counter()
-        for k in range(steps):
-            s.setReal(ins, [td, tl])
-            s.doStep(k * h, h)
-            s.getReal(get)
-        dt = time.perf_counter() - t0
+        if read == "all, fmpy":
+            t0 = time.perf_counter()
+            for k in range(steps):
+                s.setReal(ins, [td, tl])
+                s.doStep(k * h, h)
+                s.getReal(get)
+            dt = time.perf_counter() - t0
+        else:
+            import ctypes
+            from fmpy.fmi2 import fmi2Real, fmi2ValueReference
+            set_real, do_step, get_real = s.dll.fmi2SetReal, s.dll.fmi2DoStep, s.dll.fmi2GetReal
+            c = s.component
+            vin, xin = (fmi2ValueReference * 2)(*ins), (fmi2Real * 2)(td, tl)
+            vout, xout = (fmi2ValueReference * len(get))(*get), (fmi2Real * len(get))()
+            t0 = time.perf_counter()
+            for k in range(steps):
+                bad = set_real(c, vin, 2, xin) | do_step(c, ctypes.c_double(k * h), ctypes.c_double(h), 1) \
+                    | get_real(c, vout, len(get), xout)
+                if bad:
+                    raise RuntimeError(f"an FMI call failed at step {k}")
+            dt = time.perf_counter() - t0
         w_end = s.getReal([v["w_pinion"]])[0]
         s.terminate()
     finally:
@@ -132,14 +151,15 @@ def main(argv=None) -> int:
     warnings.simplefilter("ignore")
     library_us(a.w, 2, a.h)  # warm-up (numba cache load)
     fmu_us(a.fmu, a.w, 2, a.h)
-    res = {"library": [], "fmu_speeds": [], "fmu_all": []}
-    split = {"fmu_speeds": [], "fmu_all": []}  # (advance us, outputs us, outputs calls) per step
+    modes = ("speeds", "all", "all, fmpy")
+    res = {"library": [], **{f"fmu_{m}": [] for m in modes}}
+    split = {f"fmu_{m}": [] for m in modes}  # (advance us, outputs us, outputs calls) per step
     finals = {}
     with _Timed() as timed:
         for _ in range(a.repeat):  # interleaved, so that load changes hit all three alike
             us, finals["library"] = library_us(a.w, a.steps, a.h)
             res["library"].append(us)
-            for mode in ("speeds", "all"):
+            for mode in modes:
                 k = f"fmu_{mode}"
                 us, finals[k] = fmu_us(a.fmu, a.w, a.steps, a.h, mode, timed)
                 res[k].append(us)
@@ -150,12 +170,12 @@ def main(argv=None) -> int:
           f"{a.repeat} (us per step):")
     print(f"  library advance alone     {lib:9.1f} / {statistics.median(res['library']):9.1f}"
           f"   final w_pinion {finals['library']:.9g} rad/s")
-    for k in ("fmu_speeds", "fmu_all"):
+    for k in split:
         tot = res[k]
         over = [t - adv for t, (adv, _, _) in zip(tot, split[k])]
         outs = [o for _, o, _ in split[k]]
         calls = split[k][0][2]
-        print(f"  GearMesh doStep, read {k[4:]:6s} {min(tot):9.1f} / {statistics.median(tot):9.1f}"
+        print(f"  GearMesh doStep, read {k[4:]:9s} {min(tot):9.1f} / {statistics.median(tot):9.1f}"
               f"   of which FMU overhead (doStep - advance) {min(over):6.1f} / "
               f"{statistics.median(over):6.1f} (outputs() {statistics.median(outs):5.1f} us, "
               f"{calls:.0f} call/step)   final w_pinion {finals[k]:.9g} rad/s")

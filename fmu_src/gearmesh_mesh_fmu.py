@@ -295,6 +295,11 @@ class GearMesh(_common.GuardedSlave):
             self._row_at = {name: i for i, name in enumerate(sim.model.out_names)}
             if sim._drive_dof is not None:  # a single drive DOF: its speed is a state component
                 self._fast["w_input"] = sim.model.iy_v(sim._drive_dof)
+                # and its angle and speed are the row's columns of that DOF (model.out_names:
+                # q_<dof>, v_<dof>), so that every output can be read from the row
+                dof = sim.model.dof_names[sim._drive_dof]
+                self._row_at["phi_input"] = self._row_at[f"q_{dof}"]
+                self._row_at["w_input"] = self._row_at[f"v_{dof}"]
             return sim
         except ParameterError as e:
             raise _common.FmuConfigError(str(e)) from None
@@ -322,6 +327,11 @@ class GearMesh(_common.GuardedSlave):
         for name, i in list(self._fast.items()):  # the fast path must agree with outputs()
             if float(self._sim.y[i]) != float(self._out[name]):
                 self._fast = {}
+        row = self._sim._row[0]  # (the row outputs() just made)
+        for name in ("phi_input", "w_input"):  # so must the row's columns of the drive DOF
+            i = self._row_at.get(name)
+            if i is not None and float(row[i]) != float(self._out[name]):
+                del self._row_at[name]
         self._calc = dict(self._sim.calculated())
 
     def _write_back(self, params):

@@ -82,11 +82,14 @@ def test_outputs_after_initialisation_are_the_first_row_of_a_run():
 
 
 def test_gearmesh_fmu_values_do_not_depend_on_what_was_read_before(fmus):
-    """One instance read every step (its later steps make their row inside the step), one read
+    """One instance read every step (its later steps make their row inside the step; every Real
+    output in one getReal, all from that row, the drive DOF's angle and speed included), one read
     every fourth step (its rows are made from the state afterwards): the same values where both
-    are read, equal to the library's rows."""
+    are read, equal to the library's rows (and its drive_motion for phi_input, w_input)."""
     from test_fmu_fmus import Inst
-    names = ("F_mesh", "F_friction", "mu_mean", "n_contacts", "W_switch", "E_elastic", "w_pinion")
+    names = ("F_mesh", "F_friction", "mu_mean", "n_contacts", "W_switch", "E_elastic", "w_pinion",
+             "phi_input", "w_input")
+    lib_name = {"z_pinion_axial": "z_pinion", "z_gear_axial": "z_gear"}  # the FMU's renamed outputs
     insts = []
     for _ in range(2):
         g = Inst(fmus["GearMesh"])
@@ -103,6 +106,9 @@ def test_gearmesh_fmu_values_do_not_depend_on_what_was_read_before(fmus):
             g.s.doStep((k - 1) * 1e-3, 1e-3)
         row = sim.advance((k - 1) * 1e-3 + 1e-3, td, tl, end_row=True)  # the FMU's t + h
         lib = sim.row_outputs(row)
+        reals = [n for n, v in every.v.items() if v.causality == "output" and v.type == "Real"]
+        every_real = every.s.getReal([every.v[n].valueReference for n in reals])
+        assert every_real == [float(lib[lib_name.get(n, n)]) for n in reals], k
         got = every.get(*names)
         assert list(got) == [lib[n] for n in names], k
         if k % 4 == 0:
