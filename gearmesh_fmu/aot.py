@@ -148,27 +148,29 @@ def build(out_dir: str | Path = _jit.PACKAGE_DIR, verbose: bool = True) -> Path:
     # one core, the first ones in forked children while this process compiles the last
     children = []
     parallel = hasattr(os, "fork") and (os.cpu_count() or 1) > 1 and os.environ.get("GEARMESH_AOT_SERIAL", "") in ("", "0")
-    for k, (module, cpu) in enumerate(TARGETS):
-        if parallel and k < len(TARGETS) - 1:
-            sys.stdout.flush()
-            sys.stderr.flush()
-            pid = os.fork()
-            if pid == 0:  # the child: compile one module, exit without running the parent's cleanup
-                code = 1
-                try:
-                    compile_module(module, cpu)
-                    code = 0
-                except BaseException:  # noqa: BLE001 - reported through the exit status
-                    import traceback
-                    traceback.print_exc()
-                finally:
-                    sys.stdout.flush()
-                    sys.stderr.flush()
-                    os._exit(code)
-            children.append((pid, module))
-        else:
-            compile_module(module, cpu)
-    failed = [module for pid, module in children if os.waitpid(pid, 0)[1] != 0]
+    try:
+        for k, (module, cpu) in enumerate(TARGETS):
+            if parallel and k < len(TARGETS) - 1:
+                sys.stdout.flush()
+                sys.stderr.flush()
+                pid = os.fork()
+                if pid == 0:  # the child: compile one module, exit without running the parent's cleanup
+                    code = 1
+                    try:
+                        compile_module(module, cpu)
+                        code = 0
+                    except BaseException:  # noqa: BLE001 - reported through the exit status
+                        import traceback
+                        traceback.print_exc()
+                    finally:
+                        sys.stdout.flush()
+                        sys.stderr.flush()
+                        os._exit(code)
+                children.append((pid, module))
+            else:
+                compile_module(module, cpu)
+    finally:  # (also when this process's compile failed: no child outlives the build)
+        failed = [module for pid, module in children if os.waitpid(pid, 0)[1] != 0]
     if failed:
         raise RuntimeError(f"the ahead-of-time build of {', '.join(failed)} failed (its error is above)")
     t2 = time.perf_counter()
