@@ -145,9 +145,12 @@ def build(out_dir: str | Path = _jit.PACKAGE_DIR, verbose: bool = True) -> Path:
         cc.compile()
 
     # the targets compile independently (LLVM and the C compiler, ~11 s each here): with more than
-    # one core, the first ones in forked children while this process compiles the last
+    # one core, the first ones in forked children while this process compiles the last -- only
+    # from a single-threaded process (a fork copies no other thread, nor releases what they hold;
+    # build_in_subprocess keeps the BLAS libraries to one thread for this)
     children = []
-    parallel = hasattr(os, "fork") and (os.cpu_count() or 1) > 1 and os.environ.get("GEARMESH_AOT_SERIAL", "") in ("", "0")
+    parallel = (hasattr(os, "fork") and (os.cpu_count() or 1) > 1 and _single_threaded()
+                and os.environ.get("GEARMESH_AOT_SERIAL", "") in ("", "0"))
     try:
         for k, (module, cpu) in enumerate(TARGETS):
             if parallel and k < len(TARGETS) - 1:
@@ -184,6 +187,18 @@ def build(out_dir: str | Path = _jit.PACKAGE_DIR, verbose: bool = True) -> Path:
     return out_dir
 
 
+def _single_threaded() -> bool:
+    """Does this process run one thread (Linux: /proc/self/status)?  False where unknown."""
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("Threads:"):
+                    return int(line.split()[1]) == 1
+    except (OSError, ValueError, IndexError):
+        pass
+    return False
+
+
 def is_current(pkg_dir: str | Path = _jit.PACKAGE_DIR) -> bool:
     """Is there a module built from these exact sources in pkg_dir?"""
     pkg_dir = Path(pkg_dir)
@@ -198,6 +213,8 @@ def build_in_subprocess(pkg_dir: str | Path = _jit.PACKAGE_DIR, verbose: bool = 
     pkg_dir = Path(pkg_dir).resolve()
     env = dict(os.environ, GEARMESH_NO_AOT="1")
     env.pop("GEARMESH_NO_JIT", None)
+    for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):  # (see build: one thread)
+        env.setdefault(var, "1")
     env["PYTHONPATH"] = os.pathsep.join([str(pkg_dir.parent)] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
     r = subprocess.run([sys.executable, "-m", "gearmesh_fmu.aot"], cwd=str(pkg_dir.parent), env=env,
                        capture_output=True, text=True, timeout=timeout)

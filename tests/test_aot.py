@@ -237,8 +237,9 @@ except RuntimeError as e:
 def test_the_modules_compile_in_parallel_and_a_failed_one_fails_the_build(aot_built, tmp_path):
     """aot.build compiles the generic module in a forked process while it compiles the v3 one:
     both land with the table; a failure in the child fails the build (naming the module) and
-    leaves no table, so _jit never loads a half-built pair."""
-    env = dict(os.environ, GEARMESH_NO_AOT="1")
+    leaves no table, so _jit never loads a half-built pair.  (One BLAS thread, as
+    build_in_subprocess runs it: the build forks only from a single-threaded process.)"""
+    env = dict(os.environ, GEARMESH_NO_AOT="1", OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
     ok, bad = tmp_path / "ok", tmp_path / "bad"
     ok.mkdir()
     bad.mkdir()
@@ -253,3 +254,14 @@ def test_the_modules_compile_in_parallel_and_a_failed_one_fails_the_build(aot_bu
     assert f"FAILED the ahead-of-time build of {_jit.AOT_MODULE} failed" in r.stdout, r.stdout
     assert "a compiler that fails in the forked process" in r.stderr
     assert not (bad / _jit.AOT_META).exists()
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/self/status"), reason="Linux /proc")
+def test_the_build_forks_only_from_a_single_threaded_process():
+    """aot._single_threaded gates the fork: a bare interpreter is single-threaded, a thread
+    started makes it not."""
+    code = ("import threading, time; from gearmesh_fmu import aot; a = aot._single_threaded(); "
+            "t = threading.Thread(target=time.sleep, args=(0.5,)); t.start(); "
+            "print(a, aot._single_threaded()); t.join()")
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    assert _child(code, env=env) == ["True", "False"]
