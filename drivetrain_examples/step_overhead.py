@@ -127,10 +127,10 @@ def fmu_us(fmu, w, steps, h, read="speeds", timed=None):
             vout, xout = (fmi2ValueReference * len(get))(*get), (fmi2Real * len(get))()
             t0 = time.perf_counter()
             for k in range(steps):
-                bad = set_real(c, vin, 2, xin) | do_step(c, ctypes.c_double(k * h), ctypes.c_double(h), 1) \
-                    | get_real(c, vout, len(get), xout)
-                if bad:
-                    raise RuntimeError(f"an FMI call failed at step {k}")
+                status = max(set_real(c, vin, 2, xin), do_step(c, ctypes.c_double(k * h), ctypes.c_double(h), 1),
+                             get_real(c, vout, len(get), xout))
+                if status > 1:  # worse than fmi2Warning, as fmpy's methods check
+                    raise RuntimeError(f"an FMI call failed at step {k} (status {status})")
             dt = time.perf_counter() - t0
         w_end = s.getReal([v["w_pinion"]])[0]
         s.terminate()

@@ -36,7 +36,7 @@ def test_a_stage_evaluation_has_the_full_derivative_and_leaves_the_rest_of_cw(ca
     sim.run()  # a state in the run, with the node history of mu_update = "step" filled
     m = sim.model
     rng = np.random.default_rng(7)
-    for k in range(4):
+    for _ in range(4):
         # a stage's state: the state nudged (as y + h/2 k1 would), the step start's full
         # evaluation in W before it, as inside _rk4
         W = m.W()
