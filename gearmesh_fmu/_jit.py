@@ -228,6 +228,7 @@ class Compiled:
         self.__wrapped__ = py_func
         self._disp = None
         self.python_calls = 0  # calls from Python that reached numba (the ahead-of-time build uses them)
+        self._variants = None  # [(ahead-of-time function, its _Checker)], see _checked
         self._call = self._first_call
 
     @property
@@ -256,13 +257,17 @@ class Compiled:
         self.python_calls += 1
         return self.dispatcher()(*args, **kwargs)
 
+    def _checked(self):
+        """The ahead-of-time variants with their argument checks (loaded on first use)."""
+        if self._variants is None:
+            self._variants = [(fn, _Checker(desc)) for fn, desc in _load_aot().get(self.key) or ()]
+        return self._variants
+
     def _first_call(self, *args):
-        variants = _load_aot().get(self.key)
-        if not variants:
+        checked = self._checked()
+        if not checked:
             self._call = self._jit_call
         else:
-            checked = [(fn, _Checker(desc)) for fn, desc in variants]
-
             def call(*a):
                 for fn, check in checked:
                     if check(a):
@@ -270,6 +275,17 @@ class Compiled:
                 return self._jit_call(*a)
             self._call = call
         return self._call(*args)
+
+    def resolve(self, *args):
+        """The function a call with these arguments runs: the ahead-of-time code whose signature
+        takes them, else numba (through ``_jit_call``).  For a caller that passes arguments of the
+        same types at every call -- a Simulator its own arrays -- and calls it directly: the
+        per-call check of every argument (2.4 us of advance's 3.8 us overhead) is then done once;
+        the caller must make sure the objects are still the ones resolved with."""
+        for fn, check in self._checked():
+            if check(args):
+                return fn
+        return self._jit_call
 
 
 def _by_name(module: str, qualname: str):

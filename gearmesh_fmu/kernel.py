@@ -228,8 +228,10 @@ def work_arrays(ip, cs, gtab, ginfo):
             for j in range(n):
                 gcur[g, GV_SC, j] = gtab[off, GT_SC, j]
     # Aw: the stick matrix, then its factor and three work vectors side by side (stick_solve); the
-    # right-hand side and then the solution in the last row
-    return (np.zeros((nc, N_CW)), np.zeros(N_AX), np.zeros((nc + 1, 2 * nc + 3)), np.zeros(nc, dtype=np.int64),
+    # right-hand side and then the solution in the last row.  Not zeroed (60 KB for 60 contacts:
+    # 0.8 us, twice per advance call): evaluate writes A and b of the stuck set and stick_solve
+    # writes each work column before it reads it
+    return (np.zeros((nc, N_CW)), np.zeros(N_AX), np.empty((nc + 1, 2 * nc + 3)), np.zeros(nc, dtype=np.int64),
             gcur, np.zeros((G, N_GW)), np.zeros((nc + 3, n)))
 
 
@@ -1681,7 +1683,10 @@ def advance(t, t_stop, h_nom, y, ip, rp, cs, ci, fp, ktab, tec, fpin, fgear, evp
     dense = ip[IP_SLICE_EV] != 0
     mu_step = ip[IP_MU_STEP] != 0
     y0c = np.zeros(nstate); k0c = np.zeros(nstate)
-    cw2, aux2, Aw2, idx2, gcur2, gw2, gs2 = work_arrays(ip, cs, gtab, ginfo)  # the rows' own work arrays
+    if dense and dt_out > 0.0:  # the rows' own work arrays (only _dense_rows uses them)
+        cw2, aux2, Aw2, idx2, gcur2, gw2, gs2 = work_arrays(ip, cs, gtab, ginfo)
+    else:  # no dense rows in this call (an FMU step without its row): not used
+        cw2, aux2, Aw2, idx2, gcur2, gw2, gs2 = cw, aux, Aw, idx, gcur, gw, gs
     aux[AX_TH0] = st[ST_TH0]; aux[AX_TH1] = st[ST_TH1]; aux[AX_TH2] = st[ST_TH2]  # (mu_update = "step")
     n_rows = 0
     n_rows_max = out.shape[0]

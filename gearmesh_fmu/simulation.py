@@ -148,12 +148,25 @@ class Simulator:
         self._detail = None
         self._detail_t0 = None  # the detail file's first row time (its grid t0 + k dt)
         self._ev = None  # (dy, work arrays) of _evaluate, made on first use
+        self._bound = None  # (the array objects..., the compiled advance resolved for them), see _call
 
     # ----------------------------------------------------------------- set-up
     def _call(self, t_stop, out, cout, t_out_next, dt_out, want_contacts):
         self._before = (self.t, self.st[K.ST_NSTEPS] + self.st[K.ST_NRETRY], self.st[K.ST_NKIN])
-        return K.advance(self.t, t_stop, self.h, self.y, *self.M, self.mi, self.mf, self.st, self.ext, out, cout,
-                         t_out_next, dt_out, want_contacts)
+        # the compiled advance resolved once per set of array objects (K.advance.resolve): an FMU
+        # calls this every communication step with the same arrays, where checking all 29
+        # arguments again would cost 3.5 us; scalars are made Python floats/bools here, arrays
+        # are recognised by identity (a replaced array -- a new ext, M or row buffer -- resolves
+        # again)
+        y, M, st, ext = self.y, self.M, self.st, self.ext
+        b = self._bound
+        if (b is None or b[0] is not y or b[1] is not M or b[2] is not self.mi or b[3] is not self.mf
+                or b[4] is not st or b[5] is not ext or b[6] is not out or b[7] is not cout):
+            fn = K.advance.resolve(float(self.t), float(t_stop), float(self.h), y, *M, self.mi, self.mf, st,
+                                   ext, out, cout, float(t_out_next), float(dt_out), bool(want_contacts))
+            self._bound = b = (y, M, self.mi, self.mf, st, ext, out, cout, fn)
+        return b[8](float(self.t), float(t_stop), float(self.h), y, *M, self.mi, self.mf, st, ext, out, cout,
+                    float(t_out_next), float(dt_out), bool(want_contacts))
 
     def _evaluate(self):
         """Evaluate the right-hand side at the current state and mode; returns (dy, cw, aux) (copies)."""

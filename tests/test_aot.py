@@ -265,3 +265,63 @@ def test_the_build_forks_only_from_a_single_threaded_process():
             "print(a, aot._single_threaded()); t.join()")
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
     assert _child(code, env=env) == ["True", "False"]
+
+
+def test_a_simulator_resolves_advance_once_and_again_for_a_replaced_array(aot_built, monkeypatch):
+    """Simulator._call checks advance's 29 arguments once (Compiled.resolve) and then calls the
+    compiled code directly while its arrays are the same objects; a replaced array is checked again:
+    one the compiled signature cannot take goes to numba (passed to the compiled code it would be
+    read as float64 memory), a new float64 one runs compiled again with its values."""
+    import math
+
+    from gearmesh_fmu import kernel as K
+    from gearmesh_fmu.parameters import resolve
+    from gearmesh_fmu.simulation import Simulator
+
+    monkeypatch.setattr(_jit, "_aot", None)  # (re)load the table: the session built the module just now
+    adv = K.advance
+    monkeypatch.setattr(adv, "_variants", None)
+    resolved, to_numba = [], []
+    real_resolve = adv.resolve
+    monkeypatch.setattr(adv, "resolve", lambda *a: resolved.append(a) or real_resolve(*a))
+
+    class ToNumba(Exception):
+        pass
+
+    def jit_call(*a):
+        to_numba.append(a)
+        raise ToNumba
+
+    monkeypatch.setattr(adv, "_jit_call", jit_call)
+    p = resolve("reference_run", overrides={"w_pinion_start": 200.0})
+
+    def fresh():
+        s = Simulator(p)
+        s.use_input_torques()
+        s.initialize(500.0, 400.0)
+        return s
+
+    sim, ref = fresh(), fresh()
+    for k in range(3):
+        sim.advance((k + 1) * 1e-3, 500.0, 400.0)
+        # the reference: the checked call of every argument, every step
+        ref.ext[:] = (500.0, 400.0)
+        t, _, _, status = adv(ref.t, (k + 1) * 1e-3, ref.h, ref.y, *ref.M, ref.mi, ref.mf, ref.st, ref.ext,
+                              *ref._no_rows, math.inf, 0.0, False)
+        ref.t = t
+        assert status == 0
+        assert np.array_equal(sim.y, ref.y) and sim.t == ref.t
+    assert len(resolved) == 1 and not to_numba  # checked once, then run by the compiled code
+
+    sim.ext = np.array([500.0, 400.0], dtype=np.float32)  # a type the compiled code cannot take
+    with pytest.raises(ToNumba):
+        sim.advance(4e-3)
+    assert len(resolved) == 2 and len(to_numba) == 1
+
+    sim.ext = np.array([600.0, 400.0])  # a new float64 array: compiled again, with its values
+    ref.ext[:] = (600.0, 400.0)
+    sim.advance(4e-3)
+    t, _, _, _ = adv(ref.t, 4e-3, ref.h, ref.y, *ref.M, ref.mi, ref.mf, ref.st, ref.ext, *ref._no_rows,
+                     math.inf, 0.0, False)
+    assert len(resolved) == 3 and len(to_numba) == 1
+    assert np.array_equal(sim.y, ref.y) and sim.t == t
