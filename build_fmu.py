@@ -40,6 +40,7 @@ import argparse
 import importlib
 import io
 import math
+import os
 import shutil
 import subprocess
 import sys
@@ -341,7 +342,8 @@ def _stage(model: str, staging: Path, with_aot: bool = False) -> tuple[Path, lis
     pkg = staging / "gearmesh_fmu"
     # the ahead-of-time kernel (gearmesh_fmu.aot) goes into the FMUs that run the kernel, when it
     # was built from these sources
-    skip = ("__pycache__", "*.pyc") + (() if with_aot else ("_kernel_aot*",))
+    # (the co-simulation master's compiled loop is the library's, not an FMU's)
+    skip = ("__pycache__", "*.pyc", "_cosim_loop.*", "cosim_loop.c") + (() if with_aot else ("_kernel_aot*",))
     shutil.copytree(PKG, pkg, ignore=shutil.ignore_patterns(*skip))
     shutil.copy2(SRC / script, staging / script)
     extra = []
@@ -480,12 +482,39 @@ def build_aot(verbose: bool = True) -> bool:
     return ok
 
 
+def build_cosim_loop(verbose: bool = True) -> bool:
+    """Compile the co-simulation master's stepping loop (gearmesh_fmu/cosim_loop.c) into
+    gearmesh_fmu/_cosim_loop.so unless it is current (its .hash names the source it was built
+    from).  False when it cannot be built here -- gearmesh_fmu.cosim then steps in Python, the
+    same calls."""
+    from gearmesh_fmu import cosim
+    stamp = cosim.LOOP_LIBRARY.with_suffix(".hash")
+    want = cosim.loop_source_hash()
+    if cosim.LOOP_LIBRARY.is_file() and stamp.is_file() and stamp.read_text().strip() == want:
+        return True
+    try:
+        with tempfile.TemporaryDirectory(prefix="gmfmu_loop_") as td:
+            so = compile_c(cosim.LOOP_SOURCE, Path(td) / cosim.LOOP_LIBRARY.name, shared=True, libraries=())
+            tmp = cosim.LOOP_LIBRARY.with_name(f".{cosim.LOOP_LIBRARY.name}.{os.getpid()}")
+            shutil.copyfile(so, tmp)
+            os.replace(tmp, cosim.LOOP_LIBRARY)
+        stamp.write_text(want + "\n")
+    except BuildError as e:
+        print(f"warning: the co-simulation loop was not compiled ({e}); co-simulations step in Python",
+              file=sys.stderr)
+        return False
+    if verbose:
+        print(f"compiled the co-simulation loop into {PKG.name}/{cosim.LOOP_LIBRARY.name}")
+    return True
+
+
 def build_all(dest: str | Path = ROOT / "dist", models=None, validate: bool = True,
               verbose: bool = True, native_layer: bool = True, warm: bool = True,
               aot: bool = True) -> dict[str, Path]:
     dest = Path(dest)
     models = models or list(FMUS)
     have_aot = aot and any(m in KERNEL_FMUS for m in models) and build_aot(verbose)
+    build_cosim_loop(verbose)
     built = {m: build_one(m, dest, validate, verbose, native_layer, aot) for m in models}
     if warm:
         # with the ahead-of-time kernel this run only checks that the FMU runs; without it, it

@@ -357,6 +357,7 @@ class GuardedSlave(Fmi2Slave, metaclass=_SlaveOnce):
         self._initialized = False
         self._t = 0.0
         self._t_start = 0.0
+        self._real_inputs: dict[int, str] = {}  # value reference -> attribute of each Real input
 
     # ---------------- logging ----------------
     def log_error(self, msg: str) -> None:
@@ -421,11 +422,10 @@ class GuardedSlave(Fmi2Slave, metaclass=_SlaveOnce):
     def add_input(self, name: str, unit: str, description: str, start: float = 0.0) -> None:
         setattr(self, name, float(start))
         ref = weakref.ref(self)  # see weak()
-        self._add(Real(name, causality=_IN, variability=Fmi2Variability.continuous,
-                       description=description,
-                       getter=lambda: getattr(ref(), name),
-                       setter=lambda v: setattr(ref(), name, v)),
-                  dict(unit=unit))
+        var = Real(name, causality=_IN, variability=Fmi2Variability.continuous, description=description,
+                   getter=lambda: getattr(ref(), name), setter=lambda v: setattr(ref(), name, v))
+        self._add(var, dict(unit=unit))
+        self._real_inputs[var.value_reference] = name  # (set_real)
 
     def add_output(self, name: str, unit: str, description: str, getter: Callable,
                    depends_on: tuple[str, ...] = (), initial_depends_on: tuple[str, ...] | None = None,
@@ -461,6 +461,21 @@ class GuardedSlave(Fmi2Slave, metaclass=_SlaveOnce):
         """What build_fmu.py needs beyond pythonfmu's own XML: units, ranges, dependencies."""
         return {"variables": {k: dict(v) for k, v in self._meta.items()},
                 "default_experiment": self.default_experiment_values}
+
+    def _vr_of(self, name: str) -> int:
+        """Value reference of the registered variable ``name``."""
+        return next(vr for vr, v in self.vars.items() if v.name == name)
+
+    def set_real(self, vrs, values):
+        """Real inputs straight into their attributes (what their setters do) in one pass -- the
+        exchange's call at every step; any other variable through pythonfmu's setters."""
+        names = self._real_inputs
+        try:
+            targets = [names[vr] for vr in vrs]
+        except KeyError:
+            return super().set_real(vrs, values)
+        for name, v in zip(targets, values):
+            setattr(self, name, v)
 
     # ---------------- parameters ----------------
     def coerced_parameters(self) -> dict[str, Any]:

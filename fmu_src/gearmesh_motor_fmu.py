@@ -74,38 +74,46 @@ class Motor(_common.GuardedSlave):
         self._preview = None  # (w, tau, w_f, integ) of the due sample, as last read
         self._warned = False  # the warning about samples inside a step (once)
         self._p = None
+        self._is_sampled = False  # speed_pi with drive_sample_time > 0 (see _configure)
+        self._ts = 0.0
+        self._args = ()  # pi_sample's parameters after its state arguments
+        self._tau_vr = self._vr_of("tau")
         self._pi = self._ramp = self._sample = None
 
-    # ------------------------------------------------------------------ the sampled controller
-    def _sampled(self):
-        p = self._p
-        return p is not None and p["mode"] == "speed_pi" and p["drive_sample_time"] > 0.0
+    def _configure(self, p):
+        """The parameters (coerced) and what the hot paths take from them, once."""
+        self._p = p
+        self._is_sampled = p is not None and p["mode"] == "speed_pi" and p["drive_sample_time"] > 0.0
+        if p is not None:
+            self._ts = p["drive_sample_time"]
+            self._args = (p["drive_sample_time"], p["speed_filter_time"], p["w_start"], p["w_end"],
+                          p["t_ramp_start"], p["t_ramp_end"], p["kp"], p["ki"], p["tau_max"], p["w_base"])
 
+    # ------------------------------------------------------------------ the sampled controller
     def _t_sample(self, k):
-        return self._t_start + k * self._p["drive_sample_time"]
+        return self._t_start + k * self._ts
 
     def _due_now(self):
         """Is the sample k due at the current time (not yet committed)?"""
-        ts = self._p["drive_sample_time"]
-        return abs(self._t_sample(self._k) - self._t) <= _T_TOL * ts
+        ts = self._ts
+        return abs(self._t_start + self._k * ts - self._t) <= _T_TOL * ts
 
     def _compute(self, t, w):
-        p = self._p
-        return self._sample(t, w, self._wf, self._integ, self._k == 0, p["drive_sample_time"],
-                            p["speed_filter_time"], p["w_start"], p["w_end"], p["t_ramp_start"],
-                            p["t_ramp_end"], p["kp"], p["ki"], p["tau_max"], p["w_base"])
+        return self._sample(t, w, self._wf, self._integ, self._k == 0, *self._args)
 
     def _state(self):
         """(tau, w_f, integ) after the sample at the current time (previewed from the input w if
         the sample is due and not yet committed)."""
-        if not self._sampled():
+        if not self._is_sampled:
             return self._tau(), self._wf, self._integ
-        if self._due_now():
+        ts = self._ts
+        if abs(self._t_start + self._k * ts - self._t) <= _T_TOL * ts:  # _due_now()
             w = float(self.w)
-            if self._preview is None or self._preview[0] != w:
+            pv = self._preview
+            if pv is None or pv[0] != w:
                 tau, wf, integ = self._compute(self._t, w)
-                self._preview = (w, tau, wf, integ)
-            return self._preview[1:]
+                self._preview = pv = (w, tau, wf, integ)
+            return pv[1:]
         return self._held, self._wf, self._integ
 
     def _commit(self, tau, wf, integ):
@@ -115,14 +123,14 @@ class Motor(_common.GuardedSlave):
 
     # ------------------------------------------------------------------
     def _tau(self):
+        if self._is_sampled:
+            return self._state()[0]
         p = self._p
         if p is None:
             return 0.0
         if p["mode"] == "torque_ramp":
             return self._ramp(self._t, p["t_ramp_start"], p["t_ramp_end"], p["T_drive_start"],
                               p["T_drive"])
-        if self._sampled():
-            return self._state()[0]
         return self._pi(self._t, self.w, self._integ, p["w_start"], p["w_end"], p["t_ramp_start"],
                         p["t_ramp_end"], p["kp"], p["ki"], p["tau_max"], p["w_base"])[0]
 
@@ -141,7 +149,7 @@ class Motor(_common.GuardedSlave):
                 f"parameter 't_ramp_end' = {p['t_ramp_end']!r} is invalid: expected a number "
                 f">= t_ramp_start = {p['t_ramp_start']!r} s")
         self._pi, self._ramp, self._sample = _laws()
-        self._p = p
+        self._configure(p)
         self._integ = 0.0
         self._wf = 0.0
         self._held = 0.0
@@ -156,14 +164,16 @@ class Motor(_common.GuardedSlave):
         if self._failed:
             self.log_error(f"cannot step: {self._failed}")
             return False
-        bad = self.check_finite_inputs(("w",))
-        if bad:
-            self.log_error(bad)
-            return False
+        w = self.w
+        if type(w) is not float or not math.isfinite(w):
+            bad = self.check_finite_inputs(("w",))
+            if bad:
+                self.log_error(bad)
+                return False
         p = self._p
         t0, t1 = float(current_time), float(current_time) + float(step_size)
-        if self._sampled():
-            ts = p["drive_sample_time"]
+        if self._is_sampled:
+            ts = self._ts
             if self._due_now():  # the sample at t0: as last read by the master, else from w now
                 if self._preview is None:
                     self._state()
@@ -207,6 +217,13 @@ class Motor(_common.GuardedSlave):
         self._preview = None
         return True
 
+    def get_real(self, vrs):
+        """The exchange's read of ``tau`` alone without pythonfmu's per-variable loop (the same
+        value its getter gives); anything else through pythonfmu."""
+        if len(vrs) == 1 and vrs[0] == self._tau_vr:
+            return [float(self._tau())]
+        return super().get_real(vrs)
+
     # ------------------------------------------------------------------
     def extra_state(self):
         return {"integ": self._integ, "wf": self._wf, "held": self._held, "k": self._k,
@@ -218,6 +235,6 @@ class Motor(_common.GuardedSlave):
         self._held = float(s["held"])
         self._k = int(s["k"])
         self._preview = None if s["preview"] is None else tuple(float(x) for x in s["preview"])
-        self._p = s["p"]
+        self._configure(s["p"])
         if self._p is not None and self._pi is None:
             self._pi, self._ramp, self._sample = _laws()

@@ -181,6 +181,8 @@ class CoSimResult:
     #: wall time of the first step alone (part of step_wall_time; it includes any just-in-time
     #: compilation an FMU does on its first doStep)
     first_step_wall_time: float = math.nan
+    #: the stepping loop that ran: "native" (cosim_loop.c) or "python" (see native_loop)
+    loop: str = "python"
 
     def __getitem__(self, name: str) -> np.ndarray:
         if name in ("t", "time"):
@@ -362,6 +364,169 @@ class _Slave:
             if not self._cached:
                 shutil.rmtree(self.unzipdir, ignore_errors=True)
             self.unzipdir = None
+
+
+# ----------------------------------------------------------------------------------------------
+# the stepping loop in C (cosim_loop.c, built by build_fmu.py into _cosim_loop.so)
+# ----------------------------------------------------------------------------------------------
+LOOP_SOURCE = Path(__file__).with_name("cosim_loop.c")
+LOOP_LIBRARY = Path(__file__).with_name("_cosim_loop.so")
+_LOOP_FUNCTIONS = ("fmi2GetReal", "fmi2SetReal", "fmi2DoStep", "fmi2GetInteger", "fmi2GetBoolean")
+_loop_lib: list = []  # [the loaded library, or None when it cannot be used]
+
+
+def loop_source_hash() -> str:
+    return hashlib.sha256(LOOP_SOURCE.read_bytes()).hexdigest()[:16]
+
+
+def native_loop():
+    """The compiled stepping loop, or None: not built from this source (build_fmu.py builds it),
+    not loadable, or ``GEARMESH_COSIM_LOOP=python`` (the Python loop of CoSimulation.run, which the
+    compiled one reproduces call for call)."""
+    if os.environ.get("GEARMESH_COSIM_LOOP", "").lower() == "python":
+        return None
+    if not _loop_lib:
+        lib = None
+        try:
+            stamp = LOOP_LIBRARY.with_suffix(".hash")
+            if stamp.read_text().strip() == loop_source_hash():
+                import ctypes
+                lib = ctypes.CDLL(str(LOOP_LIBRARY))  # (CDLL: the GIL is released while it runs)
+                lib.gm_cosim_steps.restype = ctypes.c_int
+                lib.gm_cosim_steps.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_int,
+                                               ctypes.c_void_p, ctypes.c_double, ctypes.c_void_p]
+        except OSError:
+            lib = None
+        _loop_lib.append(lib)
+    return _loop_lib[0]
+
+
+class _NativeLoop:
+    """The tables of cosim_loop.c's Plan, made from the structures of CoSimulation.run's Python loop
+    (the same caches, last values set and changed set, so either loop can go on from the other)."""
+
+    def __init__(self, lib, slaves, step_order, jacobi, snapshot, n_pass, link, linked, wanted,
+                 dropped_by, undeclared, cache, last_set, changed, rec_real, rec_calls):
+        import ctypes as C
+        self.lib, self.C = lib, C
+        names = list(slaves)
+        fi = {n: i for i, n in enumerate(names)}
+        self.names = names
+        VR, I, D, U8 = C.c_uint, C.c_int, C.c_double, C.c_ubyte
+        keep = self._keep = []
+
+        def arr(T, values):
+            a = (T * max(len(values), 1))(*values)
+            keep.append(a)
+            return a
+
+        class Fmu(C.Structure):
+            _fields_ = [("component", C.c_void_p)] + [(n, C.c_void_p) for n in
+                                                      ("get_real", "set_real", "do_step", "get_integer", "get_boolean")]
+        fmus = (Fmu * len(names))()
+        for i, n in enumerate(names):
+            sl = slaves[n]
+            fns = sl.fmu._functions
+            fmus[i].component = sl.fmu.component
+            for field_, fn in zip(("get_real", "set_real", "do_step", "get_integer", "get_boolean"), _LOOP_FUNCTIONS):
+                setattr(fmus[i], field_, C.cast(fns[fn], C.c_void_p).value)
+        keep.append(fmus)
+        # output slots: every wanted value of every FMU, per FMU in wanted order
+        slots = [(n, vr) for n in names for vr in wanted[n]]
+        si = {k: i for i, k in enumerate(slots)}
+        self.slots = slots
+        self.slot_val = arr(D, [cache[n].get(vr, 0.0) for n, vr in slots])
+        self.slot_ok = arr(U8, [vr in cache[n] for n, vr in slots])
+        lo, li = self._csr([[si[(n, vr)] for vr in linked[n]] for n in names])
+        # input slots: every connected input
+        ins = []
+        for _, _, dst, dvr in link:
+            if (dst.name, dvr) not in ins:
+                ins.append((dst.name, dvr))
+        ii = {k: i for i, k in enumerate(ins)}
+        self.ins = ins
+        self.in_last = arr(D, [last_set.get(k, 0.0) for k in ins])
+        self.in_has = arr(U8, [k in last_set for k in ins])
+        do, di = self._csr([[si[(n, vr)] for vr in dropped_by[n].get(dvr, undeclared[n])] for n, dvr in ins])
+        io, ix = self._csr([[k for k, c in enumerate(link) if c[2].name == n] for n in names])
+        rg_rows = [g[2] for g in rec_real]
+        cg_rows = [g[3] for g in rec_calls]
+        for r in rg_rows + cg_rows:
+            assert r.dtype == np.float64 and r.flags.c_contiguous
+        ro, ri = self._csr([[si[(g[0].name, vr)] for vr in g[1]] for g in rec_real])
+        co, cv = self._csr([list(g[2]) for g in rec_calls])
+        PD = C.POINTER(D)
+
+        class Plan(C.Structure):
+            _fields_ = [("n_fmu", I), ("fmu", C.c_void_p), ("step_order", C.c_void_p), ("jacobi", I),
+                        ("snapshot", I), ("n_pass", I), ("n_slot", I), ("slot_fmu", C.c_void_p),
+                        ("slot_vr", C.c_void_p), ("slot_val", C.c_void_p), ("slot_ok", C.c_void_p),
+                        ("linked_off", C.c_void_p), ("linked_idx", C.c_void_p), ("n_in", I),
+                        ("in_fmu", C.c_void_p), ("in_vr", C.c_void_p), ("in_last", C.c_void_p),
+                        ("in_has", C.c_void_p), ("drop_off", C.c_void_p), ("drop_idx", C.c_void_p),
+                        ("n_link", I), ("link_src", C.c_void_p), ("link_in", C.c_void_p),
+                        ("into_off", C.c_void_p), ("into_idx", C.c_void_p), ("n_rgroup", I),
+                        ("rg_fmu", C.c_void_p), ("rg_off", C.c_void_p), ("rg_idx", C.c_void_p),
+                        ("rg_rows", C.c_void_p), ("n_cgroup", I), ("cg_fmu", C.c_void_p),
+                        ("cg_kind", C.c_void_p), ("cg_off", C.c_void_p), ("cg_vr", C.c_void_p),
+                        ("cg_rows", C.c_void_p), ("w_vr", C.c_void_p), ("w_val", C.c_void_p),
+                        ("w_idx", C.c_void_p), ("w_int", C.c_void_p), ("changed", C.c_uint64)]
+
+        class Err(C.Structure):
+            _fields_ = [("fmu", I), ("function", I), ("status", I), ("t", D)]
+
+        n_call = max([len(g[2]) for g in rec_calls] or [1])
+        p = self.plan = Plan()
+        p.n_fmu, p.fmu = len(names), C.addressof(fmus)
+        p.step_order = C.addressof(arr(I, [fi[n] for n in step_order]))
+        p.jacobi, p.snapshot, p.n_pass = int(jacobi), int(snapshot), int(n_pass)
+        p.n_slot = len(slots)
+        p.slot_fmu = C.addressof(arr(I, [fi[n] for n, _ in slots]))
+        p.slot_vr = C.addressof(arr(VR, [vr for _, vr in slots]))
+        p.slot_val, p.slot_ok = C.addressof(self.slot_val), C.addressof(self.slot_ok)
+        p.linked_off, p.linked_idx = C.addressof(arr(I, lo)), C.addressof(arr(I, li))
+        p.n_in = len(ins)
+        p.in_fmu = C.addressof(arr(I, [fi[n] for n, _ in ins]))
+        p.in_vr = C.addressof(arr(VR, [vr for _, vr in ins]))
+        p.in_last, p.in_has = C.addressof(self.in_last), C.addressof(self.in_has)
+        p.drop_off, p.drop_idx = C.addressof(arr(I, do)), C.addressof(arr(I, di))
+        p.n_link = len(link)
+        p.link_src = C.addressof(arr(I, [si[(src.name, svr)] for src, svr, _, _ in link]))
+        p.link_in = C.addressof(arr(I, [ii[(dst.name, dvr)] for _, _, dst, dvr in link]))
+        p.into_off, p.into_idx = C.addressof(arr(I, io)), C.addressof(arr(I, ix))
+        p.n_rgroup = len(rec_real)
+        p.rg_fmu = C.addressof(arr(I, [fi[g[0].name] for g in rec_real]))
+        p.rg_off, p.rg_idx = C.addressof(arr(I, ro)), C.addressof(arr(I, ri))
+        p.rg_rows = C.addressof(arr(PD, [r.ctypes.data_as(PD) for r in rg_rows]))
+        p.n_cgroup = len(rec_calls)
+        p.cg_fmu = C.addressof(arr(I, [fi[g[0].name] for g in rec_calls]))
+        p.cg_kind = C.addressof(arr(I, [3 if g[1] == "getInteger" else 4 for g in rec_calls]))
+        p.cg_off, p.cg_vr = C.addressof(arr(I, co)), C.addressof(arr(VR, cv))
+        p.cg_rows = C.addressof(arr(PD, [r.ctypes.data_as(PD) for r in cg_rows]))
+        p.w_vr = C.addressof(arr(VR, [0] * len(slots)))
+        p.w_val = C.addressof(arr(D, [0.0] * (len(slots) + len(link))))
+        p.w_idx = C.addressof(arr(I, [0] * len(slots)))
+        p.w_int = C.addressof(arr(I, [0] * n_call))
+        p.changed = sum(1 << fi[n] for n in changed)
+        self._rows = rg_rows + cg_rows  # (kept alive with the pointers to them)
+        self.err = Err()
+        self.slaves = slaves
+
+    @staticmethod
+    def _csr(rows):
+        off, idx = [0], []
+        for r in rows:
+            idx.extend(r)
+            off.append(len(idx))
+        return off, idx
+
+    def steps(self, j0: int, j1: int, times: np.ndarray, h: float) -> None:
+        """Steps j0 .. j1 - 1; an FMU call worse than fmi2Warning raises FMUError as the Python
+        loop does (the same function, time and status)."""
+        C = self.C
+        if self.lib.gm_cosim_steps(C.byref(self.plan), j0, j1, times.ctypes.data, h, C.byref(self.err)):
+            e = self.err
+            self.slaves[self.names[e.fmu]]._failed(_LOOP_FUNCTIONS[e.function], e.status, e.t)
 
 
 class CoSimulation:
@@ -647,8 +812,28 @@ class CoSimulation:
             t_first = math.nan
             try:
                 jacobi = self.order == "jacobi"
+                lib = native_loop() if len(slaves) <= 64 and all(s._raw is not None for s in slaves.values()) else None
+                if lib is not None:
+                    # the same loop in C (cosim_loop.c), in chunks: the progress bar and Ctrl-C
+                    # between them
+                    loop = _NativeLoop(lib, slaves, self.step_order, jacobi, snapshot, n_pass, link, linked,
+                                       wanted, dropped_by, undeclared, cache, last_set, changed, rec_real,
+                                       rec_calls)
+                    loop_kind = "native"
+                    j = 1
+                    while j <= n_steps:
+                        j1 = min(n_steps + 1, j + (1 if j == 1 else 100))
+                        loop.steps(j, j1, times, step_size)
+                        bar.update(j1 - j)
+                        if j == 1:
+                            t_first = _time.perf_counter() - t_step_wall
+                        j = j1
+                    n_steps_python = 0
+                else:
+                    loop_kind = "python"
+                    n_steps_python = n_steps
                 stepped = [(name, slaves[name], into[name]) for name in self.step_order]
-                for j in range(1, n_steps + 1):
+                for j in range(1, n_steps_python + 1):
                     t = t_list[j - 1]
                     if jacobi:
                         for name, sl, _ in stepped:
@@ -684,7 +869,8 @@ class CoSimulation:
                 del rows
             return CoSimResult(times, {ref: data[ref] for ref in self.record}, now - t0_wall,
                                step_size, self.order, list(self.messages), exchange=self.exchange,
-                               step_wall_time=now - t_step_wall, first_step_wall_time=t_first)
+                               step_wall_time=now - t_step_wall, first_step_wall_time=t_first,
+                               loop=loop_kind)
         finally:
             for s in slaves.values():
                 s.shutdown()
