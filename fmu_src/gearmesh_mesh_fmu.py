@@ -157,6 +157,7 @@ class GearMesh(_common.GuardedSlave):
         self._row = None  # the last step's output row (a list), if the model gave one
         self._want_row = False  # ask the next step for its output row
         self._fast = {}  # output name -> index into the simulator's state vector y
+        self._plans = {}  # value references read together -> where from (get_real; per _fast, _row_at)
         self._detail_open = False
 
     # ---------------- ports (GearMeshCompliant overrides these four) ----------------
@@ -239,21 +240,30 @@ class GearMesh(_common.GuardedSlave):
             return [nan] * len(libs)
 
     def get_real(self, vrs):
-        """Real outputs in one pass (_read); any other variable in the list: pythonfmu's
-        per-variable getters."""
-        try:
-            libs = [self._real_out[vr] for vr in vrs]
-        except KeyError:
-            return super().get_real(vrs)
-        if self._dirty:  # the drivetrain's exchange: speeds straight from the state (inline)
-            fast = self._fast
+        """Real outputs in one pass: after a step the speeds straight from the state, the rest
+        from the step's row, else _read; any other variable in the list: pythonfmu's per-variable
+        getters.  What a list of value references reads from is worked out once per list
+        (``_plans``: the recorder asks for the same lists at every step)."""
+        key = tuple(vrs)
+        plan = self._plans.get(key)
+        if plan is None:
             try:
-                idx = [fast[lib] for lib in libs]
+                libs = [self._real_out[vr] for vr in vrs]
             except KeyError:
-                pass
-            else:
+                return super().get_real(vrs)
+            fast, at = self._fast, self._row_at
+            plan = self._plans[key] = (
+                libs, [fast[lib] for lib in libs] if all(lib in fast for lib in libs) else None,
+                [at[lib] for lib in libs] if all(lib in at for lib in libs) else None)
+        libs, in_y, in_row = plan
+        if self._dirty:
+            if in_y is not None:  # the drivetrain's exchange: the speeds
                 y = self._sim.y
-                return [float(y[i]) for i in idx]
+                return [float(y[i]) for i in in_y]
+            row = self._row
+            if in_row is not None and row is not None:  # (as _read does)
+                self._want_row = True
+                return [row[i] for i in in_row]
         return self._read(libs, float, math.nan)
 
     def get_integer(self, vrs):
@@ -300,6 +310,7 @@ class GearMesh(_common.GuardedSlave):
                 dof = sim.model.dof_names[sim._drive_dof]
                 self._row_at["phi_input"] = self._row_at[f"q_{dof}"]
                 self._row_at["w_input"] = self._row_at[f"v_{dof}"]
+            self._plans = {}
             return sim
         except ParameterError as e:
             raise _common.FmuConfigError(str(e)) from None
@@ -332,6 +343,7 @@ class GearMesh(_common.GuardedSlave):
             i = self._row_at.get(name)
             if i is not None and float(row[i]) != float(self._out[name]):
                 del self._row_at[name]
+        self._plans = {}
         self._calc = dict(self._sim.calculated())
 
     def _write_back(self, params):

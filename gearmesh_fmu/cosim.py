@@ -40,6 +40,9 @@ What it does
   an input set since the last full exchange (results bit-identical to transferring everything);
 * records the chosen variables after initialisation and after every step into numpy arrays
   (one get call per FMU and type);
+* the stepping loop runs in C (``cosim_loop.c``, built by build_fmu.py into ``_cosim_loop.so``):
+  the same FMI calls as the Python loop below (the reference, used without the library or with
+  ``GEARMESH_COSIM_LOOP=python``), without the Python between them;
 * a tqdm progress bar (``progress=False`` to disable);
 * clean shutdown: terminate and freeInstance in ``finally``, also after an FMU error, which is
   raised as :class:`FMUError` naming the FMU, the function, the time and the status, with the
