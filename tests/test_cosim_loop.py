@@ -112,3 +112,18 @@ def test_an_fmu_failing_mid_run_is_reported_as_by_the_python_loop(fmus, monkeypa
     assert (py.fmu, py.function, py.time, py.status) == (c.fmu, c.function, c.time, c.status)
     assert py.messages == c.messages and "'w' = inf" in c.messages[-1]
     assert str(py) == str(c)
+
+
+def test_a_library_built_from_other_sources_is_not_used(fmus, monkeypatch, tmp_path):
+    """The compiled loop is used only when its stamp names the current cosim_loop.c: a library of
+    another source (an older build) would read another Plan layout."""
+    import shutil
+    so = tmp_path / cosim.LOOP_LIBRARY.name
+    shutil.copyfile(cosim.LOOP_LIBRARY, so)
+    monkeypatch.setattr(cosim, "LOOP_LIBRARY", so)
+    monkeypatch.setattr(cosim, "_loop_lib", [])
+    so.with_suffix(".hash").write_text("0123456789abcdef\n")
+    assert cosim.native_loop() is None
+    monkeypatch.setattr(cosim, "_loop_lib", [])
+    so.with_suffix(".hash").write_text(cosim.loop_source_hash() + "\n")
+    assert cosim.native_loop() is not None
