@@ -358,6 +358,7 @@ class GuardedSlave(Fmi2Slave, metaclass=_SlaveOnce):
         self._t = 0.0
         self._t_start = 0.0
         self._real_inputs: dict[int, str] = {}  # value reference -> attribute of each Real input
+        self._real_getters: dict[int, Callable] = {}  # value reference -> getter of each Real input/output
 
     # ---------------- logging ----------------
     def log_error(self, msg: str) -> None:
@@ -426,6 +427,7 @@ class GuardedSlave(Fmi2Slave, metaclass=_SlaveOnce):
                    getter=lambda: getattr(ref(), name), setter=lambda v: setattr(ref(), name, v))
         self._add(var, dict(unit=unit))
         self._real_inputs[var.value_reference] = name  # (set_real)
+        self._real_getters[var.value_reference] = var.getter  # (get_real)
 
     def add_output(self, name: str, unit: str, description: str, getter: Callable,
                    depends_on: tuple[str, ...] = (), initial_depends_on: tuple[str, ...] | None = None,
@@ -449,6 +451,8 @@ class GuardedSlave(Fmi2Slave, metaclass=_SlaveOnce):
             meta = {}
         meta.update(depends_on=tuple(depends_on), initial_depends_on=tuple(initial_depends_on))
         self._add(var, meta)
+        if kind == "real":
+            self._real_getters[var.value_reference] = getter  # (get_real)
 
     def add_calculated(self, name: str, unit: str, description: str, getter: Callable) -> None:
         """Calculated parameter; ``getter(slave)`` as for :meth:`add_output`."""
@@ -462,9 +466,16 @@ class GuardedSlave(Fmi2Slave, metaclass=_SlaveOnce):
         return {"variables": {k: dict(v) for k, v in self._meta.items()},
                 "default_experiment": self.default_experiment_values}
 
-    def _vr_of(self, name: str) -> int:
-        """Value reference of the registered variable ``name``."""
-        return next(vr for vr, v in self.vars.items() if v.name == name)
+    def get_real(self, vrs):
+        """Real inputs and outputs through their getters in one pass (what pythonfmu's loop calls,
+        without its per-variable lookups and type checks) -- the exchange's read at every step;
+        any other variable through pythonfmu."""
+        getters = self._real_getters
+        try:
+            fns = [getters[vr] for vr in vrs]
+        except KeyError:
+            return super().get_real(vrs)
+        return [float(g()) for g in fns]
 
     def set_real(self, vrs, values):
         """Real inputs straight into their attributes (what their setters do) in one pass -- the
@@ -493,6 +504,8 @@ class GuardedSlave(Fmi2Slave, metaclass=_SlaveOnce):
     def check_finite_inputs(self, names: tuple[str, ...]) -> str | None:
         for n in names:
             v = getattr(self, n)
+            if type(v) is float and math.isfinite(v):  # (every step: what a host sets)
+                continue
             try:
                 ok = math.isfinite(float(v))
             except (TypeError, ValueError):

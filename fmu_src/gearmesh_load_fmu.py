@@ -5,7 +5,6 @@ tau0 + c1 w + c2 w|w| (propeller / fan / pump laws), ramped in linearly over ``l
 Direct feedthrough: tau at time t is computed from w at t.  No internal state.
 """
 import importlib
-import math
 
 try:  # unique per FMU inside the FMU (pythonfmu shares sys.modules between FMUs)
     _common = importlib.import_module("_gmfmu_common_load")
@@ -34,7 +33,6 @@ class Load(_common.GuardedSlave):
                         depends_on=("w",))
         self._p = None
         self._law = None
-        self._tau_vr = self._vr_of("tau")
 
     def _tau(self):
         p = self._p
@@ -53,24 +51,15 @@ class Load(_common.GuardedSlave):
         self._initialized = True
         self._failed = None
 
-    def get_real(self, vrs):
-        """The exchange's read of ``tau`` alone without pythonfmu's per-variable loop (the same
-        value its getter gives); anything else through pythonfmu."""
-        if len(vrs) == 1 and vrs[0] == self._tau_vr:
-            return [float(self._tau())]
-        return super().get_real(vrs)
-
     @guarded(default=False)
     def do_step(self, current_time, step_size):
         if self._failed:
             self.log_error(f"cannot step: {self._failed}")
             return False
-        w = self.w
-        if type(w) is not float or not math.isfinite(w):
-            bad = self.check_finite_inputs(("w",))
-            if bad:
-                self.log_error(bad)
-                return False
+        bad = self.check_finite_inputs(("w",))
+        if bad:
+            self.log_error(bad)
+            return False
         self._t = float(current_time) + float(step_size)
         return True
 

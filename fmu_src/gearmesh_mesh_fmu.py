@@ -424,15 +424,10 @@ class GearMesh(_common.GuardedSlave):
         if self._failed:
             self.log_error(f"cannot step: {self._failed}")
             return False
-        try:  # (a sum of finite floats is finite but for an overflow: then the exact check)
-            finite = math.isfinite(sum(self._inputs()))
-        except TypeError:
-            finite = False
-        if not finite:
-            bad = self.check_finite_inputs(self._input_names())
-            if bad:
-                self.log_error(bad)
-                return False
+        bad = self.check_finite_inputs(self._input_names())
+        if bad:
+            self.log_error(bad)
+            return False
         sim = self._sim
         t = float(current_time)
         if abs(t - sim.t) > 1e-9 * max(1.0, abs(t)):

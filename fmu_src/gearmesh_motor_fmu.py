@@ -77,7 +77,6 @@ class Motor(_common.GuardedSlave):
         self._is_sampled = False  # speed_pi with drive_sample_time > 0 (see _configure)
         self._ts = 0.0
         self._args = ()  # pi_sample's parameters after its state arguments
-        self._tau_vr = self._vr_of("tau")
         self._pi = self._ramp = self._sample = None
 
     def _configure(self, p):
@@ -106,8 +105,7 @@ class Motor(_common.GuardedSlave):
         the sample is due and not yet committed)."""
         if not self._is_sampled:
             return self._tau(), self._wf, self._integ
-        ts = self._ts
-        if abs(self._t_start + self._k * ts - self._t) <= _T_TOL * ts:  # _due_now()
+        if self._due_now():
             w = float(self.w)
             pv = self._preview
             if pv is None or pv[0] != w:
@@ -164,12 +162,10 @@ class Motor(_common.GuardedSlave):
         if self._failed:
             self.log_error(f"cannot step: {self._failed}")
             return False
-        w = self.w
-        if type(w) is not float or not math.isfinite(w):
-            bad = self.check_finite_inputs(("w",))
-            if bad:
-                self.log_error(bad)
-                return False
+        bad = self.check_finite_inputs(("w",))
+        if bad:
+            self.log_error(bad)
+            return False
         p = self._p
         t0, t1 = float(current_time), float(current_time) + float(step_size)
         if self._is_sampled:
@@ -216,13 +212,6 @@ class Motor(_common.GuardedSlave):
         self._t = t1
         self._preview = None
         return True
-
-    def get_real(self, vrs):
-        """The exchange's read of ``tau`` alone without pythonfmu's per-variable loop (the same
-        value its getter gives); anything else through pythonfmu."""
-        if len(vrs) == 1 and vrs[0] == self._tau_vr:
-            return [float(self._tau())]
-        return super().get_real(vrs)
 
     # ------------------------------------------------------------------
     def extra_state(self):

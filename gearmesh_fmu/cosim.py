@@ -437,9 +437,6 @@ class _NativeLoop:
         # output slots: every wanted value of every FMU, per FMU in wanted order
         slots = [(n, vr) for n in names for vr in wanted[n]]
         si = {k: i for i, k in enumerate(slots)}
-        self.slots = slots
-        self.slot_val = arr(D, [cache[n].get(vr, 0.0) for n, vr in slots])
-        self.slot_ok = arr(U8, [vr in cache[n] for n, vr in slots])
         lo, li = self._csr([[si[(n, vr)] for vr in linked[n]] for n in names])
         # input slots: every connected input
         ins = []
@@ -447,9 +444,6 @@ class _NativeLoop:
             if (dst.name, dvr) not in ins:
                 ins.append((dst.name, dvr))
         ii = {k: i for i, k in enumerate(ins)}
-        self.ins = ins
-        self.in_last = arr(D, [last_set.get(k, 0.0) for k in ins])
-        self.in_has = arr(U8, [k in last_set for k in ins])
         do, di = self._csr([[si[(n, vr)] for vr in dropped_by[n].get(dvr, undeclared[n])] for n, dvr in ins])
         io, ix = self._csr([[k for k, c in enumerate(link) if c[2].name == n] for n in names])
         rg_rows = [g[2] for g in rec_real]
@@ -486,12 +480,14 @@ class _NativeLoop:
         p.n_slot = len(slots)
         p.slot_fmu = C.addressof(arr(I, [fi[n] for n, _ in slots]))
         p.slot_vr = C.addressof(arr(VR, [vr for _, vr in slots]))
-        p.slot_val, p.slot_ok = C.addressof(self.slot_val), C.addressof(self.slot_ok)
+        p.slot_val = C.addressof(arr(D, [cache[n].get(vr, 0.0) for n, vr in slots]))
+        p.slot_ok = C.addressof(arr(U8, [vr in cache[n] for n, vr in slots]))
         p.linked_off, p.linked_idx = C.addressof(arr(I, lo)), C.addressof(arr(I, li))
         p.n_in = len(ins)
         p.in_fmu = C.addressof(arr(I, [fi[n] for n, _ in ins]))
         p.in_vr = C.addressof(arr(VR, [vr for _, vr in ins]))
-        p.in_last, p.in_has = C.addressof(self.in_last), C.addressof(self.in_has)
+        p.in_last = C.addressof(arr(D, [last_set.get(k, 0.0) for k in ins]))
+        p.in_has = C.addressof(arr(U8, [k in last_set for k in ins]))
         p.drop_off, p.drop_idx = C.addressof(arr(I, do)), C.addressof(arr(I, di))
         p.n_link = len(link)
         p.link_src = C.addressof(arr(I, [si[(src.name, svr)] for src, svr, _, _ in link]))
